@@ -1,0 +1,28 @@
+cmake_minimum_required(VERSION 3.22)
+project(ffsr_cosim LANGUAGES C CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release)
+endif()
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+
+find_package(CycloneDDS REQUIRED)
+find_package(Simbody REQUIRED)
+find_package(Eigen3 REQUIRED)
+find_package(nlohmann_json REQUIRED)
+find_package(spdlog REQUIRED)
+find_package(GTest REQUIRED)
+
+add_compile_options(-Wall -Wextra -Wno-unused-parameter)
+
+add_subdirectory(idl)
+add_subdirectory(common)
+add_subdirectory(plant_server)
+add_subdirectory(controller_clients)
+add_subdirectory(orchestrator)
+
+enable_testing()
+add_subdirectory(tests)

@@ -1,0 +1,11 @@
+# ffsr_common: scenario loading, recording, hashing; no middleware.
+file(GLOB FFSR_COMMON_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
+add_library(ffsr_common STATIC ${FFSR_COMMON_SOURCES})
+target_include_directories(ffsr_common PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(ffsr_common PUBLIC nlohmann_json::nlohmann_json Eigen3::Eigen spdlog::spdlog)
+
+# ffsr_wire: the one layer that includes dds/dds.h.
+file(GLOB FFSR_WIRE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/wire/*.cpp)
+add_library(ffsr_wire STATIC ${FFSR_WIRE_SOURCES})
+target_include_directories(ffsr_wire PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(ffsr_wire PUBLIC ffsr_common PRIVATE ffsr_idl CycloneDDS::ddsc)

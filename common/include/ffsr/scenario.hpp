@@ -1,0 +1,165 @@
+// Typed scenario: the one place a scenario file becomes data. Everything downstream
+// reads these structs, never raw JSON. Units are SI; angles in radians (the loader
+// converts keys ending in `_deg`).
+#pragma once
+
+#include <array>
+#include <map>
+#include <optional>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+namespace ffsr {
+
+using Vec3 = std::array<double, 3>;
+
+/// Thrown for any invalid scenario; what() is one line: "FILE: KEY: expected WHAT, got GOT".
+class ScenarioError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+/// Free-floating base (thesis body 0). Inertia is about the base CM, in the base frame.
+struct BaseSpec {
+  double mass_kg = 0;
+  Vec3 inertia_kgm2{};        // principal moments Ixx, Iyy, Izz in the base frame
+  Vec3 joint1_from_com_m{};   // thesis 0b_0: base CM -> joint 1, base frame
+};
+
+/// One reaction wheel, at the base CM, spinning about `axis` (unit, base frame).
+struct WheelSpec {
+  Vec3 axis{};
+  double mass_kg = 0;                  // carried by the plant as a point mass at the base CM
+  double spin_inertia_kgm2 = 0;        // about the spin axis
+  double transverse_inertia_kgm2 = 0;  // about any axis normal to the spin axis
+  double torque_limit_Nm = 0;          // |motor torque| is clipped to this
+  double speed_limit_rad_s = 0;        // torque that would drive |speed| past this is zeroed
+};
+
+/// One arm link with the revolute joint at its proximal end (thesis link i).
+/// At zero joint angles every link frame is parallel to the base frame.
+struct LinkSpec {
+  std::string name;
+  Vec3 joint_axis{};           // unit, in the link frame (= parent frame at zero angle)
+  Vec3 com_from_joint_m{};     // thesis a_i, link frame
+  Vec3 distal_from_com_m{};    // thesis b_i: CM -> next joint, or -> end-effector for the last link
+  double mass_kg = 0;
+  Vec3 inertia_kgm2{};         // principal moments about the link CM, link frame
+  double torque_limit_Nm = 0;  // 0 = unlimited
+};
+
+struct RobotSpec {
+  BaseSpec base;
+  std::vector<WheelSpec> wheels;   // 3 in every thesis case
+  std::vector<LinkSpec> links;     // n >= 1
+};
+
+/// Initial state. The inertial origin is the system CM at t = 0 (thesis Sigma_I).
+struct InitialState {
+  std::vector<double> joint_angles_rad;   // size n
+  std::vector<double> joint_rates_rad_s;  // size n
+  Vec3 base_attitude_rad{};               // Euler angles, sequence `euler_sequence`
+  std::string euler_sequence = "XYZ";     // intrinsic: "XYZ" (X-Y'-Z'') or "ZYX"
+  Vec3 base_angular_velocity_rad_s{};     // base frame
+  Vec3 base_linear_velocity_m_s{};        // inertial
+  std::vector<double> wheel_speeds_rad_s; // size = wheels, relative to the base
+  /// true (default): the base twist is solved so that total linear and angular momentum
+  /// are zero (the thesis's stationary start); the base velocities above must then be 0.
+  bool zero_total_momentum = true;
+};
+
+enum class IntegratorKind { RungeKuttaMerson, RungeKuttaFeldberg, RungeKutta3, Verlet, SemiExplicitEuler2, ExplicitEuler };
+
+struct PlantConfig {
+  IntegratorKind integrator = IntegratorKind::RungeKuttaMerson;
+  double accuracy = 1e-9;      // error-controlled integrators
+  double fixed_step_s = 0;     // > 0: fixed step (integrators that support it); 0 = error control
+};
+
+/// A condition on the published state, true when `signal` is below / above `bound`.
+struct Condition {
+  enum class Signal { EeDistance, EeSpeed, BaseRate, JointRate, WheelSpeed, SimTime, PhaseTime };
+  Signal signal = Signal::SimTime;
+  bool below = true;           // false: above
+  double bound = 0;
+  Vec3 goal_m{};               // EeDistance only
+};
+
+/// A way out of a phase: after `after_s` of phase time, or when every condition holds
+/// for `for_steps` consecutive steps (either may be set; both set = whichever first).
+struct PhaseExit {
+  std::string to;              // a phase name, or "end"
+  std::optional<double> after_s;
+  std::vector<Condition> when;
+  int for_steps = 1;
+};
+
+struct PhaseSpec {
+  std::string name;
+  std::map<std::string, std::string> assign;               // channel -> active controller id
+  std::map<std::string, std::vector<std::string>> shadow;  // channel -> shadow controller ids
+  std::vector<PhaseExit> exits;
+};
+
+enum class FaultPolicy { Abort, Hold, Zero, Failover };
+
+struct ChannelSpec {
+  std::string name;            // "wheels" or "joints"
+  FaultPolicy fault_policy = FaultPolicy::Abort;
+  std::string standby;         // Failover only: controller id that takes over
+};
+
+/// A controller instance: `type` selects the class, `params` are its typed parameters,
+/// kept as a flat map of numeric vectors that the controller library validates.
+struct ControllerSpec {
+  std::string id;
+  std::string type;
+  std::map<std::string, std::vector<double>> params;
+  std::map<std::string, std::string> string_params;
+};
+
+struct RuntimeSpec {
+  double step_timeout_s = 0.5;    // wall clock: a missing sample for this long is a fault
+  double start_timeout_s = 30;    // wall clock: participants must be matched within this
+  int domain_id = 0;
+};
+
+/// A scenario entry that moves a channel at a step (a scripted live swap).
+struct ScheduledAssign {
+  long step = 0;
+  std::string channel;
+  std::string controller;
+};
+
+struct Scenario {
+  std::string file;            // path it was loaded from
+  std::string name;
+  double dt_s = 0.01;
+  double max_time_s = 60;      // the run ends `completed` with reason "time limit" past this
+  RobotSpec robot;
+  InitialState initial;
+  PlantConfig plant;
+  std::vector<ControllerSpec> controllers;
+  std::map<std::string, ChannelSpec> channels;
+  std::vector<PhaseSpec> phases;     // phases[0] is the first
+  std::vector<ScheduledAssign> schedule;
+  RuntimeSpec runtime;
+
+  const ControllerSpec* find_controller(const std::string& id) const;
+  const PhaseSpec* find_phase(const std::string& name) const;
+};
+
+/// Channel names the plant knows, with the number of values each carries.
+int channel_width(const RobotSpec& robot, const std::string& channel);  // -1 if unknown
+std::vector<std::string> known_channels();
+
+/// Throws ScenarioError (key `controllers[i].type`) if a controller's type is not in `known_types`.
+void check_controller_types(const Scenario& scenario, const std::vector<std::string>& known_types);
+
+/// Load and validate; throws ScenarioError naming the file and the key.
+Scenario load_scenario(const std::string& path);
+/// Same, from text (`file` is used in messages only).
+Scenario parse_scenario(const std::string& json_text, const std::string& file);
+
+}  // namespace ffsr

@@ -1,0 +1,7 @@
+# idlc emits C with the type descriptors as INTERFACE sources: wrap them once in a
+# static library so that no two consumers compile their own copy.
+idlc_generate(TARGET ffsr_idl_gen FILES ${CMAKE_CURRENT_SOURCE_DIR}/ffsr.idl WARNINGS no-implicit-extensibility)
+add_library(ffsr_idl STATIC ${CMAKE_CURRENT_SOURCE_DIR}/idl_anchor.c)
+target_link_libraries(ffsr_idl PRIVATE ffsr_idl_gen PUBLIC CycloneDDS::ddsc)
+target_include_directories(ffsr_idl PUBLIC ${CMAKE_CURRENT_BINARY_DIR})
+set_target_properties(ffsr_idl PROPERTIES POSITION_INDEPENDENT_CODE ON)

@@ -1,0 +1,1 @@
+/* The generated type support is compiled into this library (see CMakeLists.txt). */

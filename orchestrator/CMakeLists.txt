@@ -1,0 +1,10 @@
+file(GLOB FFSR_ORCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/lib/*.cpp)
+add_library(ffsr_orch STATIC ${FFSR_ORCH_SOURCES})
+target_include_directories(ffsr_orch PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(ffsr_orch PUBLIC ffsr_common)
+
+add_executable(ffsr-orchestrator main.cpp)
+target_link_libraries(ffsr-orchestrator PRIVATE ffsr_orch ffsr_wire)
+
+add_executable(ffsr launcher.cpp)
+target_link_libraries(ffsr PRIVATE ffsr_orch ffsr_controllers ffsr_wire)

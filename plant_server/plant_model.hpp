@@ -1,0 +1,62 @@
+// The Simbody multibody plant: free-floating base, reaction wheels, serial arm, no gravity.
+// The only place where physics happens. No middleware here.
+#pragma once
+
+#include <array>
+#include <memory>
+#include <vector>
+
+#include "ffsr/plant_state.hpp"
+#include "ffsr/scenario.hpp"
+
+namespace ffsr {
+
+class PlantModel {
+ public:
+  /// Builds the Simbody system from the scenario's robot, initial state and integrator.
+  /// The inertial origin is placed at the system CM at t = 0.
+  explicit PlantModel(const Scenario& scenario);
+  ~PlantModel();
+  PlantModel(const PlantModel&) = delete;
+  PlantModel& operator=(const PlantModel&) = delete;
+
+  /// Sets the motor torques held constant until the next call (zero-order hold).
+  /// joint_torque_Nm: size n; wheel_torque_Nm: size of wheels, the torque the motor
+  /// applies to the wheel about its spin axis (the base feels the opposite).
+  /// Limits are applied here and reported in the next snapshot.
+  void set_torques(const std::vector<double>& joint_torque_Nm, const std::vector<double>& wheel_torque_Nm);
+
+  /// Integrates to time t_s (> current time).
+  void advance_to(double t_s);
+
+  double time_s() const;
+  PlantSnapshot snapshot() const;
+
+  // ---- Diagnostics, for cross-validating the controllers' model against Simbody. ----
+  /// A full generalized state. Quaternion w,x,y,z (base -> inertial); base angular
+  /// velocity in the inertial frame; wheel angles/speeds relative to the base.
+  struct GeneralizedState {
+    std::array<double, 4> base_quaternion{1, 0, 0, 0};
+    std::array<double, 3> base_position_m{};
+    std::array<double, 3> base_angular_velocity_rad_s{};
+    std::array<double, 3> base_linear_velocity_m_s{};
+    std::vector<double> joint_angles_rad, joint_rates_rad_s, wheel_angles_rad, wheel_speeds_rad_s;
+  };
+  /// Overwrites the state (time unchanged); no momentum adjustment is made.
+  void set_state(const GeneralizedState& state);
+  struct Accelerations {
+    std::array<double, 3> base_angular_acceleration_rad_s2{};  // inertial frame
+    std::array<double, 3> base_linear_acceleration_m_s2{};
+    std::vector<double> joint_accelerations_rad_s2;
+    std::vector<double> wheel_accelerations_rad_s2;  // relative to the base
+  };
+  /// Accelerations at the current state under these torques (no limits applied, no
+  /// time advance, the held torques are left unchanged).
+  Accelerations accelerations(const std::vector<double>& joint_torque_Nm, const std::vector<double>& wheel_torque_Nm) const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace ffsr

@@ -1,0 +1,20 @@
+include(GoogleTest)
+# Every tests/unit/test_*.cpp is one GoogleTest executable linked with every library.
+file(GLOB FFSR_UNIT_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/unit/test_*.cpp)
+foreach(src ${FFSR_UNIT_TESTS})
+  get_filename_component(name ${src} NAME_WE)
+  add_executable(${name} ${src})
+  target_link_libraries(${name} PRIVATE ffsr_plant ffsr_controllers ffsr_orch ffsr_common GTest::gtest_main)
+  set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
+  gtest_discover_tests(${name} DISCOVERY_MODE PRE_TEST WORKING_DIRECTORY ${CMAKE_SOURCE_DIR})
+endforeach()
+
+# Every tests/integration/test_*.py runs real processes over real DDS.
+find_program(PYTHON3 python3 REQUIRED)
+file(GLOB FFSR_INTEGRATION_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/integration/test_*.py)
+foreach(src ${FFSR_INTEGRATION_TESTS})
+  get_filename_component(name ${src} NAME_WE)
+  add_test(NAME integration.${name} COMMAND ${PYTHON3} ${src} --bin ${CMAKE_BINARY_DIR}/bin
+           WORKING_DIRECTORY ${CMAKE_SOURCE_DIR})
+  set_tests_properties(integration.${name} PROPERTIES TIMEOUT 600 RUN_SERIAL TRUE)
+endforeach()
