@@ -9,3 +9,4 @@ file(GLOB FFSR_WIRE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/wire/*
 add_library(ffsr_wire STATIC ${FFSR_WIRE_SOURCES})
 target_include_directories(ffsr_wire PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(ffsr_wire PUBLIC ffsr_common PRIVATE ffsr_idl CycloneDDS::ddsc)
+target_compile_definitions(ffsr_wire PRIVATE FFSR_DEFAULT_DDS_CONFIG="${CMAKE_SOURCE_DIR}/configs/dds/localhost.xml")

@@ -3,7 +3,8 @@ add_library(ffsr_orch STATIC ${FFSR_ORCH_SOURCES})
 target_include_directories(ffsr_orch PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(ffsr_orch PUBLIC ffsr_common)
 
-add_executable(ffsr-orchestrator main.cpp)
+add_executable(ffsr-orchestrator main.cpp orchestrator_node.cpp)
+target_include_directories(ffsr-orchestrator PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(ffsr-orchestrator PRIVATE ffsr_orch ffsr_wire)
 
 add_executable(ffsr launcher.cpp)

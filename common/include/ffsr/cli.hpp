@@ -1,0 +1,35 @@
+// Small shared pieces of every process's main: argument parsing, stop signals, clocks.
+#pragma once
+
+#include <atomic>
+#include <cstdint>
+#include <map>
+#include <string>
+#include <vector>
+
+namespace ffsr {
+
+/// `--key value` and `--flag` arguments, plus positional ones.
+class Args {
+ public:
+  Args(int argc, char** argv, const std::vector<std::string>& flags);
+  bool has(const std::string& key) const { return values_.count(key) > 0; }
+  std::string get(const std::string& key, const std::string& fallback) const;
+  std::string required(const std::string& key) const;  // throws std::runtime_error
+  double number(const std::string& key, double fallback) const;
+  const std::vector<std::string>& positional() const { return positional_; }
+
+ private:
+  std::map<std::string, std::string> values_;
+  std::vector<std::string> positional_;
+};
+
+/// Set by SIGINT / SIGTERM once install_stop_handlers() has run.
+extern std::atomic<bool> g_stop_requested;
+void install_stop_handlers();
+
+/// Monotonic wall clock in seconds (timeouts only: nothing in the physics uses it).
+double wall_seconds();
+std::string hostname();
+
+}  // namespace ffsr

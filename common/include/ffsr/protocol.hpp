@@ -1,0 +1,50 @@
+// The lockstep protocol's shared rules (see ../shared/design/runtime.md and
+// docs/architecture.md): sample acceptance, step time, channel assignment. Used by the
+// plant, the orchestrator and the controller client alike, so all three agree.
+#pragma once
+
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "ffsr/scenario.hpp"
+#include "ffsr/wire.hpp"
+
+namespace ffsr {
+
+/// Pseudo-controllers that drive a channel after a fault under `hold` / `zero`.
+inline const std::string kHoldSource = "$hold";
+inline const std::string kZeroSource = "$zero";
+inline const std::string kPlantId = "plant";
+inline const std::string kOrchestratorId = "orchestrator";
+
+/// t_k = k * dt in integer nanoseconds (exact for the dt of every scenario we ship).
+int64_t step_time_ns(int64_t step, double dt_s);
+double step_time_s(int64_t step, double dt_s);
+
+/// Why a sample header is not acceptable for `expected_step`, or nullopt if it is.
+std::optional<std::string> check_header(const wire::Header& header, const std::string& run_id, uint32_t epoch,
+                                        int64_t expected_step);
+
+/// Why a command's content may not be applied (unknown channel, wrong size, NaN/inf),
+/// or nullopt if every channel it carries is well-formed.
+std::optional<std::string> check_command_content(const wire::CommandMsg& command, const RobotSpec& robot);
+
+/// The values `command` carries for `channel`, or nullptr.
+const std::vector<double>* command_values(const wire::CommandMsg& command, const std::string& channel);
+
+/// The assignment of a phase: one entry per known channel, sorted by channel.
+wire::Assignment phase_assignment(const PhaseSpec& phase);
+
+/// Every controller id the assignment asks to answer (active ones, then shadows), no repeats,
+/// pseudo-controllers excluded.
+std::vector<std::string> participants_of(const wire::Assignment& assignment);
+
+/// True if `id` is active or shadow on some channel of `assignment`.
+bool takes_part(const wire::Assignment& assignment, const std::string& id);
+
+/// A run id usable in a DDS partition name: [A-Za-z0-9_]+.
+bool valid_run_id(const std::string& run_id);
+
+}  // namespace ffsr

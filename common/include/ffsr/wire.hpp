@@ -1,0 +1,181 @@
+// The middleware layer: the only code that touches Cyclone DDS. Everything above it
+// works with the plain message structs below; the topics, QoS and partitions are fixed
+// here so that every process agrees on them (docs/interface.md lists them).
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "ffsr/plant_state.hpp"
+
+namespace ffsr::wire {
+
+struct Header {
+  std::string run_id;
+  uint32_t epoch = 0;
+  int64_t step = 0;
+  int64_t t_ns = 0;
+  std::string writer_id;
+};
+
+struct ChannelAssignment {
+  std::string channel;
+  std::string active;                 // controller id, or "$hold" / "$zero" after a fault
+  std::vector<std::string> shadows;
+  bool operator==(const ChannelAssignment& o) const {
+    return channel == o.channel && active == o.active && shadows == o.shadows;
+  }
+};
+using Assignment = std::vector<ChannelAssignment>;
+
+struct StateMsg {
+  Header header;
+  std::string phase;
+  Assignment assignment;
+  PlantSnapshot plant;
+};
+
+struct ChannelCommand {
+  std::string channel;
+  std::vector<double> values;
+};
+
+struct CommandMsg {
+  Header header;
+  std::vector<ChannelCommand> channels;
+  int64_t compute_ns = 0;
+};
+
+enum class SourceKind { Controller = 0, Hold = 1, Zero = 2 };
+struct ChannelSource {
+  std::string channel;
+  SourceKind kind = SourceKind::Controller;
+  std::string controller;
+};
+
+struct GrantMsg {
+  Header header;
+  uint32_t revision = 0;
+  std::vector<ChannelSource> sources;
+  std::string next_phase;
+  Assignment next_assignment;
+  bool stop = false;
+};
+
+struct AnnouncementMsg {
+  std::string participant_id;
+  std::string run_id;
+  std::string role;
+  std::string controller_type;
+  std::vector<std::string> channels;
+  bool ready = false;
+  std::vector<std::string> state_readers;
+  int32_t pid = 0;
+  std::string host;
+};
+
+struct EventMsg {
+  Header header;
+  std::string kind;
+  std::string json;
+};
+
+struct ControlRequestMsg {
+  std::string run_id;
+  std::string request_id;
+  std::string verb;
+  std::vector<std::string> args;
+};
+
+struct ControlReplyMsg {
+  std::string run_id;
+  std::string request_id;
+  bool ok = false;
+  std::string message;
+};
+
+struct RunStatusMsg {
+  std::string run_id;
+  int64_t step = 0;
+  double sim_time_s = 0;
+  double wall_time_s = 0;
+  std::string phase;
+  std::string mode;
+  std::string end_reason;
+  Assignment assignment;
+};
+
+/// Reliability of a reader: step traffic is reliable; an observer may ask for
+/// best-effort so that it can never back-pressure the loop.
+enum class Delivery { Reliable, BestEffort };
+
+/// One DDS participant per process, joined to the run's partition. Its id is written
+/// into every endpoint's user data, so writers can tell which participants they reach.
+class Domain {
+ public:
+  Domain(int domain_id, const std::string& run_id, const std::string& participant_id);
+  ~Domain();
+  Domain(const Domain&) = delete;
+  Domain& operator=(const Domain&) = delete;
+
+  const std::string& run_id() const { return run_id_; }
+  const std::string& participant_id() const { return participant_id_; }
+
+  int32_t participant_handle() const { return participant_; }
+  int32_t publisher_handle() const { return publisher_; }
+  int32_t subscriber_handle() const { return subscriber_; }
+
+ private:
+  std::string run_id_, participant_id_;
+  int32_t participant_ = 0, publisher_ = 0, subscriber_ = 0;
+};
+
+/// A writer of one message type on its fixed topic with its fixed QoS.
+template <class Msg>
+class Writer {
+ public:
+  explicit Writer(Domain& domain);
+  ~Writer();
+  Writer(const Writer&) = delete;
+  Writer& operator=(const Writer&) = delete;
+
+  void write(const Msg& msg);
+  /// Participant ids of the readers this writer has matched.
+  std::vector<std::string> matched_reader_ids() const;
+
+ private:
+  int32_t writer_ = 0;
+};
+
+/// A reader of one message type. The listener (if set) runs on a middleware thread
+/// whenever data arrives; it should take() promptly.
+template <class Msg>
+class Reader {
+ public:
+  explicit Reader(Domain& domain, Delivery delivery = Delivery::Reliable);
+  ~Reader();
+  Reader(const Reader&) = delete;
+  Reader& operator=(const Reader&) = delete;
+
+  void on_data(std::function<void()> callback);
+  /// Everything received so far, oldest first, removed from the reader.
+  std::vector<Msg> take();
+  /// Participant ids of the writers this reader has matched.
+  std::vector<std::string> matched_writer_ids() const;
+
+ private:
+  int32_t reader_ = 0;
+  std::function<void()> callback_;
+};
+
+/// Topic names (docs/interface.md).
+template <class Msg>
+const char* topic_name();
+
+/// The localhost-only configuration the project ships, used when CYCLONEDDS_URI is unset.
+std::string default_dds_config_path();
+
+}  // namespace ffsr::wire

@@ -1,0 +1,858 @@
+// Scenario loading and validation: JSON text -> typed Scenario, or one ScenarioError
+// "FILE: KEY: expected WHAT, got GOT" naming the first problem found.
+#include "ffsr/scenario.hpp"
+
+#include <algorithm>
+#include <cctype>
+#include <cerrno>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <limits>
+#include <set>
+#include <utility>
+
+#include <nlohmann/json.hpp>
+
+namespace ffsr {
+
+namespace {
+
+// ordered_json keeps the file's key order, so "the first unknown key" is the first in the file.
+using json = nlohmann::ordered_json;
+
+constexpr double kPi = 3.14159265358979323846;
+constexpr double kRadPerDeg = kPi / 180.0;
+
+// ---------------------------------------------------------------------------------------
+// Message helpers
+
+/// Escape control characters so that every message stays on one line.
+std::string one_line(const std::string& s) {
+  std::string out;
+  out.reserve(s.size());
+  for (unsigned char c : s) {
+    if (c == '\n') {
+      out += "\\n";
+    } else if (c == '\r') {
+      out += "\\r";
+    } else if (c == '\t') {
+      out += "\\t";
+    } else if (c < 0x20 || c == 0x7f) {
+      char buf[8];
+      std::snprintf(buf, sizeof buf, "\\x%02x", c);
+      out += buf;
+    } else {
+      out += static_cast<char>(c);
+    }
+  }
+  return out;
+}
+
+/// A JSON value as it would appear in the file, shortened if long.
+std::string describe(const json& v) {
+  std::string s = v.dump(-1, ' ', false, json::error_handler_t::replace);
+  constexpr std::size_t kMax = 60;
+  if (s.size() > kMax) {
+    std::size_t cut = kMax - 3;
+    while (cut > 0 && (static_cast<unsigned char>(s[cut]) & 0xC0) == 0x80) --cut;  // UTF-8 boundary
+    s = s.substr(0, cut) + "...";
+  }
+  return s;
+}
+
+std::string as_json_string(const std::string& s) { return describe(json(s)); }
+
+std::string join(const std::vector<std::string>& items, const std::string& sep = ", ") {
+  std::string out;
+  for (std::size_t i = 0; i < items.size(); ++i) {
+    if (i) out += sep;
+    out += items[i];
+  }
+  return out;
+}
+
+std::string sub(const std::string& path, const std::string& key) { return path.empty() ? key : path + "." + key; }
+std::string idx(const std::string& path, std::size_t i) { return path + "[" + std::to_string(i) + "]"; }
+std::string shown(const std::string& path) { return path.empty() ? "(root)" : path; }
+
+bool is_identifier(const std::string& s) {
+  if (s.empty()) return false;
+  return std::all_of(s.begin(), s.end(), [](unsigned char c) { return std::isalnum(c) || c == '_'; });
+}
+
+bool ends_with(const std::string& s, const std::string& suffix) {
+  return s.size() >= suffix.size() && s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
+}
+
+[[noreturn]] void throw_error(const std::string& file, const std::string& key, const std::string& what,
+                              const std::string& got) {
+  throw ScenarioError(one_line(file + ": " + shown(key) + ": expected " + what + ", got " + got));
+}
+
+[[noreturn]] void throw_missing(const std::string& file, const std::string& key, const std::string& what) {
+  throw ScenarioError(one_line(file + ": " + shown(key) + ": expected " + what + ", missing"));
+}
+
+// ---------------------------------------------------------------------------------------
+// Syntax pass: a SAX handler that only checks, so that parse errors, number overflow and
+// duplicate keys (which nlohmann would silently collapse) are reported with their key.
+
+class CheckingSax {
+ public:
+  using number_integer_t = json::number_integer_t;
+  using number_unsigned_t = json::number_unsigned_t;
+  using number_float_t = json::number_float_t;
+  using string_t = json::string_t;
+  using binary_t = json::binary_t;
+
+  std::string error_key;
+  std::string error_what;
+  std::string error_got;
+
+  bool null() { return value(); }
+  bool boolean(bool) { return value(); }
+  bool number_integer(number_integer_t) { return value(); }
+  bool number_unsigned(number_unsigned_t) { return value(); }
+  bool number_float(number_float_t, const string_t&) { return value(); }
+  bool string(string_t&) { return value(); }
+  bool binary(binary_t&) { return value(); }
+
+  bool start_object(std::size_t) {
+    value();
+    frames_.push_back(Frame{true, {}, -1, {}});
+    return true;
+  }
+  bool key(string_t& k) {
+    Frame& f = frames_.back();
+    f.key = k;
+    if (!f.keys.insert(k).second) {
+      error_key = path(false);
+      error_what = "each key once";
+      error_got = "a duplicate key";
+      return false;
+    }
+    return true;
+  }
+  bool end_object() {
+    frames_.pop_back();
+    return true;
+  }
+  bool start_array(std::size_t) {
+    value();
+    frames_.push_back(Frame{false, {}, -1, {}});
+    return true;
+  }
+  bool end_array() {
+    frames_.pop_back();
+    return true;
+  }
+  bool parse_error(std::size_t, const std::string& last_token, const nlohmann::detail::exception& ex) {
+    if (ex.id == 406) {  // number overflow: the value would be +-inf
+      error_key = path(true);
+      error_what = "a finite number";
+      error_got = last_token;
+      return false;
+    }
+    std::string msg = ex.what();
+    const auto close = msg.find("] ");
+    if (msg.rfind("[json.exception.", 0) == 0 && close != std::string::npos) msg = msg.substr(close + 2);
+    error_key = "(json)";
+    error_what = "valid JSON";
+    error_got = msg;
+    return false;
+  }
+
+ private:
+  struct Frame {
+    bool object;
+    std::string key;
+    long index;
+    std::set<std::string> keys;
+  };
+  std::vector<Frame> frames_;
+
+  bool value() {
+    if (!frames_.empty() && !frames_.back().object) ++frames_.back().index;
+    return true;
+  }
+  // pending: the value being read has not been announced yet (array index + 1).
+  std::string path(bool pending) const {
+    std::string p;
+    for (std::size_t i = 0; i < frames_.size(); ++i) {
+      const Frame& f = frames_[i];
+      if (f.object) {
+        p = sub(p, f.key);
+      } else {
+        long k = f.index + ((pending && i + 1 == frames_.size()) ? 1 : 0);
+        p = idx(p, static_cast<std::size_t>(std::max(0L, k)));
+      }
+    }
+    return p;
+  }
+};
+
+// ---------------------------------------------------------------------------------------
+// Typed pass
+
+class Reader {
+ public:
+  explicit Reader(std::string file) : file_(std::move(file)) {}
+
+  [[noreturn]] void fail(const std::string& key, const std::string& what, const std::string& got) const {
+    throw_error(file_, key, what, got);
+  }
+  [[noreturn]] void missing(const std::string& key, const std::string& what) const {
+    throw_missing(file_, key, what);
+  }
+
+  // -- objects --------------------------------------------------------------------------
+  void object(const json& v, const std::string& path, const std::vector<std::string>& allowed) const {
+    if (!v.is_object()) fail(path, "an object", describe(v));
+    for (const auto& item : v.items()) {
+      if (std::find(allowed.begin(), allowed.end(), item.key()) == allowed.end())
+        fail(sub(path, item.key()), "one of " + join(allowed), "an unknown key");
+    }
+  }
+  const json& required(const json& obj, const std::string& path, const std::string& key) const {
+    auto it = obj.find(key);
+    if (it == obj.end()) missing(path, "key \"" + key + "\"");
+    return *it;
+  }
+  static const json* optional(const json& obj, const std::string& key) {
+    auto it = obj.find(key);
+    return it == obj.end() ? nullptr : &*it;
+  }
+  const json& array(const json& v, const std::string& path, bool non_empty, const std::string& of) const {
+    if (!v.is_array() || (non_empty && v.empty()))
+      fail(path, std::string(non_empty ? "a non-empty array of " : "an array of ") + of, describe(v));
+    return v;
+  }
+
+  // -- scalars --------------------------------------------------------------------------
+  double number(const json& v, const std::string& path) const {
+    if (!v.is_number()) fail(path, "a number", describe(v));
+    const double d = v.get<double>();
+    if (!std::isfinite(d)) fail(path, "a finite number", describe(v));
+    return d;
+  }
+  double positive(const json& v, const std::string& path) const {
+    const double d = number(v, path);
+    if (!(d > 0)) fail(path, "a positive number", describe(v));
+    return d;
+  }
+  double non_negative(const json& v, const std::string& path) const {
+    const double d = number(v, path);
+    if (!(d >= 0)) fail(path, "a non-negative number", describe(v));
+    return d;
+  }
+  long integer(const json& v, const std::string& path, long lo, long hi, const std::string& what) const {
+    if (!v.is_number()) fail(path, what, describe(v));
+    if (v.is_number_integer() && !v.is_number_unsigned()) {
+      const auto i = v.get<json::number_integer_t>();
+      if (i < lo || i > hi) fail(path, what, describe(v));
+      return static_cast<long>(i);
+    }
+    if (v.is_number_unsigned()) {
+      const auto u = v.get<json::number_unsigned_t>();
+      if (u > static_cast<json::number_unsigned_t>(hi) || static_cast<long double>(u) < lo)
+        fail(path, what, describe(v));
+      return static_cast<long>(u);
+    }
+    const double d = v.get<double>();  // e.g. 20.0 or 3e2: accepted when integral
+    if (!std::isfinite(d) || d != std::floor(d) || d < static_cast<double>(lo) || d > static_cast<double>(hi))
+      fail(path, what, describe(v));
+    return static_cast<long>(d);
+  }
+  std::string string(const json& v, const std::string& path, bool non_empty = true) const {
+    if (!v.is_string() || (non_empty && v.get_ref<const std::string&>().empty()))
+      fail(path, non_empty ? "a non-empty string" : "a string", describe(v));
+    return v.get<std::string>();
+  }
+  std::string identifier(const json& v, const std::string& path) const {
+    if (!v.is_string() || !is_identifier(v.get_ref<const std::string&>()))
+      fail(path, "a name of letters, digits and _", describe(v));
+    return v.get<std::string>();
+  }
+  bool boolean(const json& v, const std::string& path) const {
+    if (!v.is_boolean()) fail(path, "true or false", describe(v));
+    return v.get<bool>();
+  }
+  std::string one_of(const json& v, const std::string& path, const std::vector<std::string>& options) const {
+    const std::string what = "one of " + join(options);
+    if (!v.is_string()) fail(path, what, describe(v));
+    const auto& s = v.get_ref<const std::string&>();
+    if (std::find(options.begin(), options.end(), s) == options.end()) fail(path, what, describe(v));
+    return s;
+  }
+
+  // -- vectors --------------------------------------------------------------------------
+  std::vector<double> numbers(const json& v, const std::string& path, std::size_t n,
+                              const std::string& what) const {
+    if (!v.is_array() || v.size() != n) fail(path, what, describe(v));
+    std::vector<double> out;
+    out.reserve(n);
+    for (std::size_t i = 0; i < n; ++i) out.push_back(number(v[i], idx(path, i)));
+    return out;
+  }
+  Vec3 vec3(const json& v, const std::string& path) const {
+    const auto n = numbers(v, path, 3, "an array of 3 numbers");
+    return {n[0], n[1], n[2]};
+  }
+  Vec3 positive3(const json& v, const std::string& path) const {
+    Vec3 out = vec3(v, path);
+    for (std::size_t i = 0; i < 3; ++i) positive(v[i], idx(path, i));
+    return out;
+  }
+  Vec3 axis(const json& v, const std::string& path) const {
+    Vec3 a = vec3(v, path);
+    const double norm = std::sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2]);
+    if (!(norm > 0) || !std::isfinite(norm)) fail(path, "a non-zero axis", describe(v));
+    for (double& c : a) c /= norm;
+    return a;
+  }
+
+  const std::string& file() const { return file_; }
+
+ private:
+  std::string file_;
+};
+
+// ---------------------------------------------------------------------------------------
+// Sections
+
+BaseSpec read_base(const Reader& r, const json& v, const std::string& p) {
+  r.object(v, p, {"mass_kg", "inertia_kgm2", "joint1_from_com_m"});
+  BaseSpec b;
+  b.mass_kg = r.positive(r.required(v, p, "mass_kg"), sub(p, "mass_kg"));
+  b.inertia_kgm2 = r.positive3(r.required(v, p, "inertia_kgm2"), sub(p, "inertia_kgm2"));
+  b.joint1_from_com_m = r.vec3(r.required(v, p, "joint1_from_com_m"), sub(p, "joint1_from_com_m"));
+  return b;
+}
+
+WheelSpec read_wheel(const Reader& r, const json& v, const std::string& p) {
+  r.object(v, p,
+           {"axis", "mass_kg", "spin_inertia_kgm2", "transverse_inertia_kgm2", "torque_limit_Nm",
+            "speed_limit_rad_s"});
+  WheelSpec w;
+  w.axis = r.axis(r.required(v, p, "axis"), sub(p, "axis"));
+  w.mass_kg = r.non_negative(r.required(v, p, "mass_kg"), sub(p, "mass_kg"));
+  w.spin_inertia_kgm2 = r.positive(r.required(v, p, "spin_inertia_kgm2"), sub(p, "spin_inertia_kgm2"));
+  w.transverse_inertia_kgm2 =
+      r.positive(r.required(v, p, "transverse_inertia_kgm2"), sub(p, "transverse_inertia_kgm2"));
+  w.torque_limit_Nm = r.positive(r.required(v, p, "torque_limit_Nm"), sub(p, "torque_limit_Nm"));
+  w.speed_limit_rad_s = r.positive(r.required(v, p, "speed_limit_rad_s"), sub(p, "speed_limit_rad_s"));
+  return w;
+}
+
+LinkSpec read_link(const Reader& r, const json& v, const std::string& p, std::size_t i) {
+  r.object(v, p,
+           {"name", "joint_axis", "com_from_joint_m", "distal_from_com_m", "mass_kg", "inertia_kgm2",
+            "torque_limit_Nm"});
+  LinkSpec l;
+  if (const json* n = Reader::optional(v, "name")) {
+    l.name = r.identifier(*n, sub(p, "name"));
+  } else {
+    l.name = "link" + std::to_string(i + 1);
+  }
+  l.joint_axis = r.axis(r.required(v, p, "joint_axis"), sub(p, "joint_axis"));
+  l.com_from_joint_m = r.vec3(r.required(v, p, "com_from_joint_m"), sub(p, "com_from_joint_m"));
+  l.distal_from_com_m = r.vec3(r.required(v, p, "distal_from_com_m"), sub(p, "distal_from_com_m"));
+  l.mass_kg = r.positive(r.required(v, p, "mass_kg"), sub(p, "mass_kg"));
+  l.inertia_kgm2 = r.positive3(r.required(v, p, "inertia_kgm2"), sub(p, "inertia_kgm2"));
+  if (const json* t = Reader::optional(v, "torque_limit_Nm"))
+    l.torque_limit_Nm = r.non_negative(*t, sub(p, "torque_limit_Nm"));
+  return l;
+}
+
+RobotSpec read_robot(const Reader& r, const json& v, const std::string& p) {
+  r.object(v, p, {"base", "wheels", "links"});
+  RobotSpec robot;
+  robot.base = read_base(r, r.required(v, p, "base"), sub(p, "base"));
+
+  const std::string wp = sub(p, "wheels");
+  const json& wheels = r.array(r.required(v, p, "wheels"), wp, true, "wheels");
+  for (std::size_t i = 0; i < wheels.size(); ++i) robot.wheels.push_back(read_wheel(r, wheels[i], idx(wp, i)));
+
+  const std::string lp = sub(p, "links");
+  const json& links = r.array(r.required(v, p, "links"), lp, true, "links");
+  for (std::size_t i = 0; i < links.size(); ++i) {
+    robot.links.push_back(read_link(r, links[i], idx(lp, i), i));
+    for (std::size_t j = 0; j < i; ++j) {
+      if (robot.links[j].name == robot.links[i].name)
+        r.fail(sub(idx(lp, i), "name"), "a name not used by " + idx(lp, j), as_json_string(robot.links[i].name));
+    }
+  }
+  return robot;
+}
+
+/// Reads `deg_key` (converted) or `rad_key` (at most one of them), `n` numbers; zeros if absent.
+/// Returns the key that was given ("" if none).
+std::string read_angles(const Reader& r, const json& v, const std::string& p, const std::string& deg_key,
+                        const std::string& rad_key, std::size_t n, const std::string& what,
+                        std::vector<double>& out) {
+  const json* deg = Reader::optional(v, deg_key);
+  const json* rad = Reader::optional(v, rad_key);
+  out.assign(n, 0.0);
+  if (deg && rad) {
+    // Name the one that comes second in the file.
+    std::string second = rad_key;
+    for (const auto& item : v.items()) {
+      if (item.key() == rad_key) {
+        second = deg_key;
+        break;
+      }
+      if (item.key() == deg_key) break;
+    }
+    r.fail(sub(p, second), "only one of " + deg_key + ", " + rad_key, "both");
+  }
+  if (deg) {
+    out = r.numbers(*deg, sub(p, deg_key), n, what);
+    for (double& x : out) x *= kRadPerDeg;
+    return deg_key;
+  }
+  if (rad) {
+    out = r.numbers(*rad, sub(p, rad_key), n, what);
+    return rad_key;
+  }
+  return "";
+}
+
+Vec3 to_vec3(const std::vector<double>& v) { return {v[0], v[1], v[2]}; }
+
+std::string n_numbers(std::size_t n, const std::string& per) {
+  return "an array of " + std::to_string(n) + " number" + (n == 1 ? "" : "s") + " (one per " + per + ")";
+}
+
+InitialState read_initial(const Reader& r, const json& v, const std::string& p, const RobotSpec& robot) {
+  r.object(v, p,
+           {"joint_angles_deg", "joint_angles_rad", "joint_rates_deg_s", "joint_rates_rad_s", "base_attitude_deg",
+            "base_attitude_rad", "euler_sequence", "base_angular_velocity_deg_s", "base_angular_velocity_rad_s",
+            "base_linear_velocity_m_s", "wheel_speeds_rad_s", "zero_total_momentum"});
+  InitialState s;
+  const std::size_t n = robot.links.size();
+  const std::size_t w = robot.wheels.size();
+  read_angles(r, v, p, "joint_angles_deg", "joint_angles_rad", n, n_numbers(n, "link"), s.joint_angles_rad);
+  read_angles(r, v, p, "joint_rates_deg_s", "joint_rates_rad_s", n, n_numbers(n, "link"), s.joint_rates_rad_s);
+  std::vector<double> tmp;
+  read_angles(r, v, p, "base_attitude_deg", "base_attitude_rad", 3, "an array of 3 numbers", tmp);
+  s.base_attitude_rad = to_vec3(tmp);
+  if (const json* e = Reader::optional(v, "euler_sequence"))
+    s.euler_sequence = r.one_of(*e, sub(p, "euler_sequence"), {"XYZ", "ZYX"});
+  const std::string omega_key = read_angles(r, v, p, "base_angular_velocity_deg_s", "base_angular_velocity_rad_s",
+                                            3, "an array of 3 numbers", tmp);
+  s.base_angular_velocity_rad_s = to_vec3(tmp);
+  if (const json* lv = Reader::optional(v, "base_linear_velocity_m_s"))
+    s.base_linear_velocity_m_s = r.vec3(*lv, sub(p, "base_linear_velocity_m_s"));
+  s.wheel_speeds_rad_s.assign(w, 0.0);
+  if (const json* ws = Reader::optional(v, "wheel_speeds_rad_s"))
+    s.wheel_speeds_rad_s = r.numbers(*ws, sub(p, "wheel_speeds_rad_s"), w, n_numbers(w, "wheel"));
+  if (const json* z = Reader::optional(v, "zero_total_momentum"))
+    s.zero_total_momentum = r.boolean(*z, sub(p, "zero_total_momentum"));
+
+  if (s.zero_total_momentum) {
+    auto nonzero = [](const Vec3& a) { return a[0] != 0 || a[1] != 0 || a[2] != 0; };
+    if (nonzero(s.base_angular_velocity_rad_s))
+      r.fail(sub(p, omega_key), "zeros when zero_total_momentum is true", describe(v.at(omega_key)));
+    if (nonzero(s.base_linear_velocity_m_s))
+      r.fail(sub(p, "base_linear_velocity_m_s"), "zeros when zero_total_momentum is true",
+             describe(v.at("base_linear_velocity_m_s")));
+  }
+  return s;
+}
+
+PlantConfig read_plant(const Reader& r, const json& v, const std::string& p) {
+  r.object(v, p, {"integrator", "accuracy", "fixed_step_s"});
+  static const std::vector<std::pair<std::string, IntegratorKind>> kinds = {
+      {"RungeKuttaMerson", IntegratorKind::RungeKuttaMerson},
+      {"RungeKuttaFeldberg", IntegratorKind::RungeKuttaFeldberg},
+      {"RungeKutta3", IntegratorKind::RungeKutta3},
+      {"Verlet", IntegratorKind::Verlet},
+      {"SemiExplicitEuler2", IntegratorKind::SemiExplicitEuler2},
+      {"ExplicitEuler", IntegratorKind::ExplicitEuler},
+  };
+  PlantConfig c;
+  if (const json* i = Reader::optional(v, "integrator")) {
+    std::vector<std::string> names;
+    for (const auto& k : kinds) names.push_back(k.first);
+    const std::string name = r.one_of(*i, sub(p, "integrator"), names);
+    for (const auto& k : kinds)
+      if (k.first == name) c.integrator = k.second;
+  }
+  if (const json* a = Reader::optional(v, "accuracy")) c.accuracy = r.positive(*a, sub(p, "accuracy"));
+  if (const json* f = Reader::optional(v, "fixed_step_s")) c.fixed_step_s = r.non_negative(*f, sub(p, "fixed_step_s"));
+  return c;
+}
+
+/// "X_deg_s" -> "X_rad_s", "X_deg" -> "X_rad"; other keys are not angles ("" returned).
+std::string radian_key(const std::string& key) {
+  if (ends_with(key, "_deg_s")) return key.substr(0, key.size() - 6) + "_rad_s";
+  if (ends_with(key, "_deg")) return key.substr(0, key.size() - 4) + "_rad";
+  return "";
+}
+
+ControllerSpec read_controller(const Reader& r, const json& v, const std::string& p) {
+  r.object(v, p, {"id", "type", "params"});
+  ControllerSpec c;
+  c.id = r.identifier(r.required(v, p, "id"), sub(p, "id"));
+  c.type = r.string(r.required(v, p, "type"), sub(p, "type"));
+  const json* params = Reader::optional(v, "params");
+  if (!params) return c;
+  const std::string pp = sub(p, "params");
+  if (!params->is_object()) r.fail(pp, "an object", describe(*params));
+  std::map<std::string, std::string> origin;  // stored key -> key in the file
+  for (const auto& item : params->items()) {
+    const std::string& key = item.key();
+    const json& value = item.value();
+    const std::string kp = sub(pp, key);
+    const std::string rad = radian_key(key);
+    const std::string stored = rad.empty() ? key : rad;
+    if (origin.count(stored))
+      r.fail(kp, "only one of " + origin[stored] + ", " + key, "both");
+    origin[stored] = key;
+    if (value.is_string() && rad.empty()) {
+      c.string_params[stored] = value.get<std::string>();
+      continue;
+    }
+    std::vector<double> values;
+    if (value.is_number()) {
+      values.push_back(r.number(value, kp));
+    } else if (value.is_array()) {
+      for (std::size_t i = 0; i < value.size(); ++i) values.push_back(r.number(value[i], idx(kp, i)));
+    } else {
+      r.fail(kp,
+             rad.empty() ? "a number, an array of numbers or a string"
+                         : "a number or an array of numbers (in degrees)",
+             describe(value));
+    }
+    if (!rad.empty())
+      for (double& x : values) x *= kRadPerDeg;
+    c.params[stored] = std::move(values);
+  }
+  return c;
+}
+
+std::string controller_id_list(const std::vector<ControllerSpec>& cs) {
+  std::vector<std::string> ids;
+  for (const auto& c : cs) ids.push_back(c.id);
+  return join(ids);
+}
+
+/// A string naming an existing controller.
+std::string controller_ref(const Reader& r, const json& v, const std::string& p,
+                           const std::vector<ControllerSpec>& cs) {
+  const std::string what = "a controller id (one of " + controller_id_list(cs) + ")";
+  if (!v.is_string()) r.fail(p, what, describe(v));
+  const std::string id = v.get<std::string>();
+  for (const auto& c : cs)
+    if (c.id == id) return id;
+  r.fail(p, what, describe(v));
+}
+
+std::map<std::string, ChannelSpec> read_channels(const Reader& r, const json* v, const std::string& p,
+                                                 const std::vector<ControllerSpec>& cs) {
+  std::map<std::string, ChannelSpec> out;
+  for (const auto& name : known_channels()) out[name].name = name;
+  if (!v) return out;
+  r.object(*v, p, known_channels());
+  static const std::vector<std::pair<std::string, FaultPolicy>> policies = {
+      {"abort", FaultPolicy::Abort}, {"hold", FaultPolicy::Hold}, {"zero", FaultPolicy::Zero},
+      {"failover", FaultPolicy::Failover}};
+  std::vector<std::string> policy_names;
+  for (const auto& pn : policies) policy_names.push_back(pn.first);
+  for (const auto& item : v->items()) {
+    const std::string cp = sub(p, item.key());
+    const json& c = item.value();
+    r.object(c, cp, {"fault_policy", "standby"});
+    ChannelSpec& spec = out[item.key()];
+    std::string policy = "abort";
+    if (const json* fp = Reader::optional(c, "fault_policy")) {
+      policy = r.one_of(*fp, sub(cp, "fault_policy"), policy_names);
+      for (const auto& pn : policies)
+        if (pn.first == policy) spec.fault_policy = pn.second;
+    }
+    const json* standby = Reader::optional(c, "standby");
+    if (spec.fault_policy == FaultPolicy::Failover) {
+      if (!standby) r.missing(cp, "key \"standby\" when fault_policy is failover");
+      spec.standby = controller_ref(r, *standby, sub(cp, "standby"), cs);
+    } else if (standby) {
+      r.fail(sub(cp, "standby"), "no standby when fault_policy is " + policy, describe(*standby));
+    }
+  }
+  return out;
+}
+
+Condition read_condition(const Reader& r, const json& v, const std::string& p) {
+  r.object(v, p, {"signal", "below", "above", "goal_m"});
+  static const std::vector<std::pair<std::string, Condition::Signal>> signals = {
+      {"ee_distance_m", Condition::Signal::EeDistance},     {"ee_speed_m_s", Condition::Signal::EeSpeed},
+      {"base_rate_rad_s", Condition::Signal::BaseRate},     {"joint_rate_rad_s", Condition::Signal::JointRate},
+      {"wheel_speed_rad_s", Condition::Signal::WheelSpeed}, {"sim_time_s", Condition::Signal::SimTime},
+      {"phase_time_s", Condition::Signal::PhaseTime}};
+  std::vector<std::string> names;
+  for (const auto& s : signals) names.push_back(s.first);
+  Condition c;
+  const std::string signal = r.one_of(r.required(v, p, "signal"), sub(p, "signal"), names);
+  for (const auto& s : signals)
+    if (s.first == signal) c.signal = s.second;
+
+  const json* below = Reader::optional(v, "below");
+  const json* above = Reader::optional(v, "above");
+  if (below && above) r.fail(p, "exactly one of \"below\", \"above\"", "both");
+  if (!below && !above) r.missing(p, "key \"below\" or \"above\"");
+  c.below = below != nullptr;
+  c.bound = below ? r.number(*below, sub(p, "below")) : r.number(*above, sub(p, "above"));
+
+  const json* goal = Reader::optional(v, "goal_m");
+  if (c.signal == Condition::Signal::EeDistance) {
+    if (!goal) r.missing(p, "key \"goal_m\" for signal ee_distance_m");
+    c.goal_m = r.vec3(*goal, sub(p, "goal_m"));
+  } else if (goal) {
+    r.fail(sub(p, "goal_m"), "no goal_m for signal " + signal, describe(*goal));
+  }
+  return c;
+}
+
+PhaseExit read_exit(const Reader& r, const json& v, const std::string& p) {
+  r.object(v, p, {"to", "after_s", "when", "for_steps"});
+  PhaseExit e;
+  e.to = r.identifier(r.required(v, p, "to"), sub(p, "to"));
+  const json* after = Reader::optional(v, "after_s");
+  const json* when = Reader::optional(v, "when");
+  if (!after && !when) r.missing(p, "key \"after_s\" or \"when\"");
+  if (after) e.after_s = r.positive(*after, sub(p, "after_s"));
+  if (when) {
+    const std::string wp = sub(p, "when");
+    r.array(*when, wp, true, "conditions");
+    for (std::size_t i = 0; i < when->size(); ++i) e.when.push_back(read_condition(r, (*when)[i], idx(wp, i)));
+  }
+  if (const json* fs = Reader::optional(v, "for_steps"))
+    e.for_steps = static_cast<int>(r.integer(*fs, sub(p, "for_steps"), 1, 2147483647L, "an integer >= 1"));
+  return e;
+}
+
+PhaseSpec read_phase(const Reader& r, const json& v, const std::string& p, const std::vector<ControllerSpec>& cs) {
+  r.object(v, p, {"name", "assign", "shadow", "exits"});
+  PhaseSpec ph;
+  ph.name = r.identifier(r.required(v, p, "name"), sub(p, "name"));
+  if (ph.name == "end") r.fail(sub(p, "name"), "a name other than \"end\"", as_json_string(ph.name));
+
+  const std::string ap = sub(p, "assign");
+  const json& assign = r.required(v, p, "assign");
+  r.object(assign, ap, known_channels());
+  for (const auto& ch : known_channels()) {
+    const json* id = Reader::optional(assign, ch);
+    if (!id) r.missing(ap, "a controller for channel \"" + ch + "\"");
+    ph.assign[ch] = controller_ref(r, *id, sub(ap, ch), cs);
+  }
+
+  if (const json* shadow = Reader::optional(v, "shadow")) {
+    const std::string sp = sub(p, "shadow");
+    r.object(*shadow, sp, known_channels());
+    for (const auto& item : shadow->items()) {
+      const std::string cp = sub(sp, item.key());
+      r.array(item.value(), cp, false, "controller ids");
+      std::vector<std::string>& ids = ph.shadow[item.key()];
+      for (std::size_t i = 0; i < item.value().size(); ++i) {
+        const std::string ip = idx(cp, i);
+        const std::string id = controller_ref(r, item.value()[i], ip, cs);
+        if (id == ph.assign[item.key()])
+          r.fail(ip, "a controller other than the active one on channel \"" + item.key() + "\"", as_json_string(id));
+        if (std::find(ids.begin(), ids.end(), id) != ids.end())
+          r.fail(ip, "each shadow once", as_json_string(id) + " again");
+        ids.push_back(id);
+      }
+    }
+  }
+
+  const std::string ep = sub(p, "exits");
+  const json& exits = r.array(r.required(v, p, "exits"), ep, true, "exits");
+  for (std::size_t i = 0; i < exits.size(); ++i) ph.exits.push_back(read_exit(r, exits[i], idx(ep, i)));
+  return ph;
+}
+
+std::vector<PhaseSpec> read_phases(const Reader& r, const json& v, const std::string& p,
+                                   const std::vector<ControllerSpec>& cs) {
+  r.array(v, p, true, "phases");
+  std::vector<PhaseSpec> phases;
+  for (std::size_t i = 0; i < v.size(); ++i) {
+    phases.push_back(read_phase(r, v[i], idx(p, i), cs));
+    for (std::size_t j = 0; j < i; ++j)
+      if (phases[j].name == phases[i].name)
+        r.fail(sub(idx(p, i), "name"), "a name not used by " + idx(p, j), as_json_string(phases[i].name));
+  }
+
+  // Exit targets.
+  std::vector<std::string> targets;
+  for (const auto& ph : phases) targets.push_back(ph.name);
+  targets.push_back("end");
+  auto index_of = [&](const std::string& name) -> long {
+    for (std::size_t k = 0; k < phases.size(); ++k)
+      if (phases[k].name == name) return static_cast<long>(k);
+    return -1;
+  };
+  for (std::size_t i = 0; i < phases.size(); ++i)
+    for (std::size_t e = 0; e < phases[i].exits.size(); ++e) {
+      const std::string& to = phases[i].exits[e].to;
+      if (to != "end" && index_of(to) < 0)
+        r.fail(sub(idx(sub(idx(p, i), "exits"), e), "to"), "a phase name or \"end\" (one of " + join(targets) + ")",
+               as_json_string(to));
+    }
+
+  // Way out: every phase reachable from phases[0] must be able to reach "end".
+  const std::size_t n = phases.size();
+  std::vector<bool> reachable(n, false), reaches_end(n, false);
+  std::vector<std::size_t> stack{0};
+  reachable[0] = true;
+  while (!stack.empty()) {
+    const std::size_t k = stack.back();
+    stack.pop_back();
+    for (const auto& e : phases[k].exits) {
+      const long t = index_of(e.to);
+      if (t >= 0 && !reachable[t]) {
+        reachable[t] = true;
+        stack.push_back(static_cast<std::size_t>(t));
+      }
+    }
+  }
+  for (bool changed = true; changed;) {  // fixed point on the reverse graph
+    changed = false;
+    for (std::size_t k = 0; k < n; ++k) {
+      if (reaches_end[k]) continue;
+      for (const auto& e : phases[k].exits) {
+        const long t = index_of(e.to);
+        if (e.to == "end" || (t >= 0 && reaches_end[t])) {
+          reaches_end[k] = true;
+          changed = true;
+          break;
+        }
+      }
+    }
+  }
+  for (std::size_t k = 0; k < n; ++k)
+    if (reachable[k] && !reaches_end[k])
+      r.fail(p, "a way from phase \"" + phases[k].name + "\" to \"end\"", "a phase graph with no way out");
+  return phases;
+}
+
+std::vector<ScheduledAssign> read_schedule(const Reader& r, const json& v, const std::string& p,
+                                           const std::vector<ControllerSpec>& cs) {
+  r.array(v, p, false, "scheduled assignments");
+  std::vector<ScheduledAssign> out;
+  for (std::size_t i = 0; i < v.size(); ++i) {
+    const std::string ip = idx(p, i);
+    const json& e = v[i];
+    r.object(e, ip, {"step", "channel", "controller"});
+    ScheduledAssign s;
+    s.step = r.integer(r.required(e, ip, "step"), sub(ip, "step"), 0, std::numeric_limits<long>::max(),
+                       "an integer >= 0");
+    s.channel = r.one_of(r.required(e, ip, "channel"), sub(ip, "channel"), known_channels());
+    s.controller = controller_ref(r, r.required(e, ip, "controller"), sub(ip, "controller"), cs);
+    out.push_back(s);
+  }
+  return out;
+}
+
+RuntimeSpec read_runtime(const Reader& r, const json& v, const std::string& p) {
+  r.object(v, p, {"step_timeout_s", "start_timeout_s", "domain_id"});
+  RuntimeSpec rt;
+  if (const json* t = Reader::optional(v, "step_timeout_s"))
+    rt.step_timeout_s = r.positive(*t, sub(p, "step_timeout_s"));
+  if (const json* t = Reader::optional(v, "start_timeout_s"))
+    rt.start_timeout_s = r.positive(*t, sub(p, "start_timeout_s"));
+  if (const json* d = Reader::optional(v, "domain_id"))
+    rt.domain_id = static_cast<int>(r.integer(*d, sub(p, "domain_id"), 0, 230, "an integer in 0..230"));
+  return rt;
+}
+
+Scenario read_scenario(const Reader& r, const json& root) {
+  r.object(root, "",
+           {"name", "dt_s", "max_time_s", "robot", "initial_state", "plant", "controllers", "channels", "phases",
+            "schedule", "runtime"});
+  Scenario s;
+  s.file = r.file();
+  s.name = r.string(r.required(root, "", "name"), "name");
+  s.dt_s = r.positive(r.required(root, "", "dt_s"), "dt_s");
+  if (const json* m = Reader::optional(root, "max_time_s")) s.max_time_s = r.positive(*m, "max_time_s");
+  s.robot = read_robot(r, r.required(root, "", "robot"), "robot");
+  if (const json* i = Reader::optional(root, "initial_state")) {
+    s.initial = read_initial(r, *i, "initial_state", s.robot);
+  } else {
+    s.initial.joint_angles_rad.assign(s.robot.links.size(), 0.0);
+    s.initial.joint_rates_rad_s.assign(s.robot.links.size(), 0.0);
+    s.initial.wheel_speeds_rad_s.assign(s.robot.wheels.size(), 0.0);
+  }
+  if (const json* pl = Reader::optional(root, "plant")) s.plant = read_plant(r, *pl, "plant");
+
+  const json& cs = r.array(r.required(root, "", "controllers"), "controllers", true, "controllers");
+  for (std::size_t i = 0; i < cs.size(); ++i) {
+    s.controllers.push_back(read_controller(r, cs[i], idx("controllers", i)));
+    for (std::size_t j = 0; j < i; ++j)
+      if (s.controllers[j].id == s.controllers[i].id)
+        r.fail(sub(idx("controllers", i), "id"), "an id not used by " + idx("controllers", j),
+               as_json_string(s.controllers[i].id));
+  }
+  s.channels = read_channels(r, Reader::optional(root, "channels"), "channels", s.controllers);
+  s.phases = read_phases(r, r.required(root, "", "phases"), "phases", s.controllers);
+  if (const json* sc = Reader::optional(root, "schedule"))
+    s.schedule = read_schedule(r, *sc, "schedule", s.controllers);
+  if (const json* rt = Reader::optional(root, "runtime")) s.runtime = read_runtime(r, *rt, "runtime");
+  return s;
+}
+
+}  // namespace
+
+// -----------------------------------------------------------------------------------------
+// Public API
+
+const ControllerSpec* Scenario::find_controller(const std::string& id) const {
+  for (const auto& c : controllers)
+    if (c.id == id) return &c;
+  return nullptr;
+}
+
+const PhaseSpec* Scenario::find_phase(const std::string& phase_name) const {
+  for (const auto& p : phases)
+    if (p.name == phase_name) return &p;
+  return nullptr;
+}
+
+int channel_width(const RobotSpec& robot, const std::string& channel) {
+  if (channel == "wheels") return static_cast<int>(robot.wheels.size());
+  if (channel == "joints") return static_cast<int>(robot.links.size());
+  return -1;
+}
+
+std::vector<std::string> known_channels() { return {"joints", "wheels"}; }
+
+void check_controller_types(const Scenario& scenario, const std::vector<std::string>& known_types) {
+  for (std::size_t i = 0; i < scenario.controllers.size(); ++i) {
+    const std::string& type = scenario.controllers[i].type;
+    if (std::find(known_types.begin(), known_types.end(), type) == known_types.end())
+      throw_error(scenario.file, idx("controllers", i) + ".type", "one of " + join(known_types), as_json_string(type));
+  }
+}
+
+Scenario parse_scenario(const std::string& json_text, const std::string& file) {
+  CheckingSax sax;
+  if (!json::sax_parse(json_text, &sax)) throw_error(file, sax.error_key, sax.error_what, sax.error_got);
+  const json root = json::parse(json_text);
+  return read_scenario(Reader(file), root);
+}
+
+Scenario load_scenario(const std::string& path) {
+  errno = 0;
+  std::FILE* f = std::fopen(path.c_str(), "rb");
+  if (!f) throw_error(path, "(file)", "a readable file", std::strerror(errno ? errno : ENOENT));
+  std::string text;
+  char buf[65536];
+  std::size_t got = 0;
+  while ((got = std::fread(buf, 1, sizeof buf, f)) > 0) text.append(buf, got);
+  const bool failed = std::ferror(f) != 0;
+  const int err = errno;
+  std::fclose(f);
+  if (failed) throw_error(path, "(file)", "a readable file", std::strerror(err ? err : EIO));
+  return parse_scenario(text, path);
+}
+
+}  // namespace ffsr

@@ -1,0 +1,70 @@
+// Control laws as pure classes: no I/O, no middleware, testable on their own (Drake-style:
+// a controller declares the channels it drives; its law is a function of the published
+// state it is given plus its own internal state). The generic client process wraps one.
+#pragma once
+
+#include <map>
+#include <memory>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "ffsr/plant_state.hpp"
+#include "ffsr/scenario.hpp"
+
+namespace ffsr {
+
+/// What a controller sees at step k: the published state and nothing else.
+struct ControllerInput {
+  long step = 0;
+  double time_s = 0;
+  std::string phase;
+  const PlantSnapshot* plant = nullptr;
+};
+
+/// Torques per channel, in the channel's order (joints: joint 1..n in N m; wheels: motor
+/// torque on wheel 1..m about its spin axis in N m, the base feels the opposite).
+struct ControllerOutput {
+  std::vector<std::pair<std::string, std::vector<double>>> channels;
+  /// Named internal signals for the record (gains, sliding variables, phases, ...).
+  std::vector<std::pair<std::string, double>> diagnostics;
+  void set(const std::string& channel, std::vector<double> values);
+};
+
+class Controller {
+ public:
+  virtual ~Controller() = default;
+  /// The channels this controller computes commands for, e.g. {"wheels", "joints"}.
+  virtual std::vector<std::string> channels() const = 0;
+  /// One step of the law. Called once per step, in step order, while the controller is
+  /// active or in shadow.
+  virtual void compute(const ControllerInput& in, ControllerOutput& out) = 0;
+};
+
+/// Reads a controller's numeric parameter, with a default; throws ScenarioError naming
+/// `controllers[i].params.KEY` if it has the wrong size.
+class ParamReader {
+ public:
+  ParamReader(const Scenario& scenario, const ControllerSpec& spec);
+  std::vector<double> vector(const std::string& key, size_t size, std::vector<double> fallback) const;
+  std::vector<double> vector(const std::string& key, size_t size) const;  // required
+  double scalar(const std::string& key, double fallback) const;
+  std::string text(const std::string& key, const std::string& fallback) const;
+  /// Throws if the spec has a parameter not in `known` (catches typos).
+  void only(const std::vector<std::string>& known) const;
+  [[noreturn]] void fail(const std::string& key, const std::string& expected, const std::string& got) const;
+
+ private:
+  const Scenario& scenario_;
+  const ControllerSpec& spec_;
+  std::string prefix_;
+};
+
+/// Every controller type the factory can build.
+std::vector<std::string> known_controller_types();
+/// Builds the controller `spec` of `scenario`; throws ScenarioError on bad parameters.
+std::unique_ptr<Controller> make_controller(const Scenario& scenario, const ControllerSpec& spec);
+/// Validates every controller of the scenario (types and parameters) without running any.
+void check_controllers(const Scenario& scenario);
+
+}  // namespace ffsr

@@ -1,0 +1,99 @@
+#include "ffsr/controller.hpp"
+
+#include <algorithm>
+#include <functional>
+
+namespace ffsr {
+
+void ControllerOutput::set(const std::string& channel, std::vector<double> values) {
+  for (auto& [name, v] : channels)
+    if (name == channel) {
+      v = std::move(values);
+      return;
+    }
+  channels.emplace_back(channel, std::move(values));
+}
+
+ParamReader::ParamReader(const Scenario& scenario, const ControllerSpec& spec) : scenario_(scenario), spec_(spec) {
+  size_t index = 0;
+  for (size_t i = 0; i < scenario.controllers.size(); ++i)
+    if (scenario.controllers[i].id == spec.id) index = i;
+  prefix_ = "controllers[" + std::to_string(index) + "].params.";
+}
+
+void ParamReader::fail(const std::string& key, const std::string& expected, const std::string& got) const {
+  throw ScenarioError(scenario_.file + ": " + prefix_ + key + ": expected " + expected + ", got " + got);
+}
+
+std::vector<double> ParamReader::vector(const std::string& key, size_t size, std::vector<double> fallback) const {
+  auto it = spec_.params.find(key);
+  if (it == spec_.params.end()) return fallback;
+  if (it->second.size() == 1 && size > 1) return std::vector<double>(size, it->second[0]);  // a scalar fills all
+  if (it->second.size() != size)
+    fail(key, std::to_string(size) + " numbers", std::to_string(it->second.size()));
+  return it->second;
+}
+
+std::vector<double> ParamReader::vector(const std::string& key, size_t size) const {
+  if (spec_.params.find(key) == spec_.params.end()) fail(key, std::to_string(size) + " numbers", "missing");
+  return vector(key, size, {});
+}
+
+double ParamReader::scalar(const std::string& key, double fallback) const {
+  auto it = spec_.params.find(key);
+  if (it == spec_.params.end()) return fallback;
+  if (it->second.size() != 1) fail(key, "one number", std::to_string(it->second.size()) + " numbers");
+  return it->second[0];
+}
+
+std::string ParamReader::text(const std::string& key, const std::string& fallback) const {
+  auto it = spec_.string_params.find(key);
+  return it == spec_.string_params.end() ? fallback : it->second;
+}
+
+void ParamReader::only(const std::vector<std::string>& known) const {
+  auto check_key = [&](const std::string& key) {
+    if (std::find(known.begin(), known.end(), key) == known.end()) {
+      std::string list;
+      for (const auto& k : known) list += (list.empty() ? "" : ", ") + k;
+      fail(key, "one of " + list, "an unknown parameter");
+    }
+  };
+  for (const auto& [key, v] : spec_.params) check_key(key);
+  for (const auto& [key, v] : spec_.string_params) check_key(key);
+}
+
+// Defined next to each law.
+std::unique_ptr<Controller> make_attitude_pd(const Scenario&, const ControllerSpec&);
+std::unique_ptr<Controller> make_joint_pd(const Scenario&, const ControllerSpec&);
+
+namespace {
+using Factory = std::function<std::unique_ptr<Controller>(const Scenario&, const ControllerSpec&)>;
+const std::vector<std::pair<std::string, Factory>>& registry() {
+  static const std::vector<std::pair<std::string, Factory>> r = {
+      {"attitude_pd", make_attitude_pd},
+      {"joint_pd", make_joint_pd},
+  };
+  return r;
+}
+}  // namespace
+
+std::vector<std::string> known_controller_types() {
+  std::vector<std::string> names;
+  for (const auto& [name, f] : registry()) names.push_back(name);
+  return names;
+}
+
+std::unique_ptr<Controller> make_controller(const Scenario& scenario, const ControllerSpec& spec) {
+  for (const auto& [name, factory] : registry())
+    if (name == spec.type) return factory(scenario, spec);
+  check_controller_types(scenario, known_controller_types());
+  throw ScenarioError(scenario.file + ": controller " + spec.id + ": unknown type " + spec.type);
+}
+
+void check_controllers(const Scenario& scenario) {
+  check_controller_types(scenario, known_controller_types());
+  for (const auto& spec : scenario.controllers) make_controller(scenario, spec);
+}
+
+}  // namespace ffsr

@@ -1,0 +1,159 @@
+// ffsr-controller: the generic controller client. Wraps one control law of the library
+// (chosen by the scenario's controller entry `--id`) in the lockstep protocol: answer
+// State{k} with Command{k} whenever this controller is active or in shadow.
+#include <spdlog/spdlog.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <iostream>
+#include <limits>
+#include <mutex>
+#include <thread>
+
+#include "ffsr/cli.hpp"
+#include "ffsr/controller.hpp"
+#include "ffsr/protocol.hpp"
+#include "ffsr/wire.hpp"
+
+namespace ffsr {
+namespace {
+
+const char* kUsage =
+    "usage: ffsr-controller --scenario FILE --id CONTROLLER_ID --run-id ID [--debug]\n"
+    "                       [--inject nan@STEP|size@STEP]   (fault injection, for tests)\n";
+
+bool contains(const std::vector<std::string>& v, const std::string& x) { return std::find(v.begin(), v.end(), x) != v.end(); }
+
+class ControllerClient {
+ public:
+  ControllerClient(const Scenario& scenario, const ControllerSpec& spec, const std::string& run_id, bool debug,
+                   const std::string& inject)
+      : scenario_(scenario),
+        spec_(spec),
+        run_id_(run_id),
+        debug_(debug),
+        law_(make_controller(scenario, spec)),
+        domain_(scenario.runtime.domain_id, run_id, spec.id),
+        command_writer_(domain_),
+        announce_writer_(domain_),
+        state_reader_(domain_),
+        status_reader_(domain_) {
+    if (!inject.empty()) {
+      auto at = inject.find('@');
+      if (at == std::string::npos) throw std::runtime_error("--inject: expected KIND@STEP, got " + inject);
+      inject_kind_ = inject.substr(0, at);
+      inject_step_ = std::stol(inject.substr(at + 1));
+      if (inject_kind_ != "nan" && inject_kind_ != "size") throw std::runtime_error("--inject: unknown kind " + inject_kind_);
+    }
+    state_reader_.on_data([this] { on_states(); });
+  }
+
+  int run() {
+    const double silent_limit_s = std::max(10.0, 20 * scenario_.runtime.step_timeout_s);
+    double last_state = wall_seconds();
+    while (!g_stop_requested) {
+      announce_if_changed();
+      for (const auto& s : status_reader_.take())
+        if (s.mode == "ended") return 0;
+      {
+        std::lock_guard<std::mutex> lock(mu_);
+        if (last_state_s_ > 0) last_state = last_state_s_;
+      }
+      if (!debug_ && last_step_ >= 0 && wall_seconds() - last_state > silent_limit_s) {
+        spdlog::error("controller {}: no state for {:.0f} s; exiting", spec_.id, wall_seconds() - last_state);
+        return 1;
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    }
+    return 0;
+  }
+
+ private:
+  void on_states() {
+    std::lock_guard<std::mutex> lock(mu_);
+    for (const auto& state : state_reader_.take()) {
+      if (state.header.run_id != run_id_ || state.header.step <= last_step_) continue;
+      last_step_ = state.header.step;
+      last_state_s_ = wall_seconds();
+      if (!takes_part(state.assignment, spec_.id)) continue;
+      answer(state);
+    }
+  }
+
+  void answer(const wire::StateMsg& state) {
+    const auto t0 = std::chrono::steady_clock::now();
+    ControllerInput in{state.header.step, static_cast<double>(state.header.t_ns) * 1e-9, state.phase, &state.plant};
+    ControllerOutput out;
+    law_->compute(in, out);
+    wire::CommandMsg cmd;
+    cmd.header = wire::Header{run_id_, 0, state.header.step, state.header.t_ns, spec_.id};
+    for (auto& [channel, values] : out.channels) cmd.channels.push_back(wire::ChannelCommand{channel, values});
+    if (state.header.step == inject_step_ && !cmd.channels.empty()) {
+      if (inject_kind_ == "nan") cmd.channels[0].values[0] = std::numeric_limits<double>::quiet_NaN();
+      if (inject_kind_ == "size") cmd.channels[0].values.push_back(0.0);
+    }
+    cmd.compute_ns = std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now() - t0).count();
+    command_writer_.write(cmd);
+  }
+
+  void announce_if_changed() {
+    const auto readers = command_writer_.matched_reader_ids();
+    const auto writers = state_reader_.matched_writer_ids();
+    const bool ready = contains(readers, kPlantId) && contains(readers, kOrchestratorId) && contains(writers, kPlantId);
+    if (announced_ && ready == ready_) return;
+    wire::AnnouncementMsg a;
+    a.participant_id = spec_.id;
+    a.run_id = run_id_;
+    a.role = "controller";
+    a.controller_type = spec_.type;
+    a.channels = law_->channels();
+    a.ready = ready;
+    a.pid = static_cast<int32_t>(getpid());
+    a.host = hostname();
+    announce_writer_.write(a);
+    announced_ = true;
+    ready_ = ready;
+  }
+
+  const Scenario& scenario_;
+  const ControllerSpec& spec_;
+  std::string run_id_;
+  bool debug_;
+  std::unique_ptr<Controller> law_;
+  wire::Domain domain_;
+  wire::Writer<wire::CommandMsg> command_writer_;
+  wire::Writer<wire::AnnouncementMsg> announce_writer_;
+  wire::Reader<wire::StateMsg> state_reader_;
+  wire::Reader<wire::RunStatusMsg> status_reader_;
+  std::mutex mu_;
+  int64_t last_step_ = -1;
+  double last_state_s_ = 0;
+  bool announced_ = false, ready_ = false;
+  std::string inject_kind_;
+  long inject_step_ = -1;
+};
+
+}  // namespace
+}  // namespace ffsr
+
+int main(int argc, char** argv) {
+  try {
+    ffsr::Args args(argc, argv, {"debug", "help"});
+    if (args.has("help")) {
+      std::cout << ffsr::kUsage;
+      return 0;
+    }
+    const ffsr::Scenario scenario = ffsr::load_scenario(args.required("scenario"));
+    const std::string id = args.required("id");
+    const ffsr::ControllerSpec* spec = scenario.find_controller(id);
+    if (!spec) throw std::runtime_error(scenario.file + ": controllers: no controller with id \"" + id + "\"");
+    ffsr::install_stop_handlers();
+    ffsr::ControllerClient client(scenario, *spec, args.required("run-id"), args.has("debug"), args.get("inject", ""));
+    return client.run();
+  } catch (const std::exception& e) {
+    std::cerr << "ffsr-controller: " << e.what() << "\n" << ffsr::kUsage;
+    return 1;
+  }
+}

@@ -1,0 +1,38 @@
+// The phase sequence of a run as a pure function of the published state: exit guards on
+// phase time and on state conditions held for N consecutive steps (no middleware).
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "ffsr/plant_state.hpp"
+#include "ffsr/scenario.hpp"
+
+namespace ffsr {
+
+/// Value of a guard signal on a state (units of the signal's name).
+double condition_signal(const Condition& c, const PlantSnapshot& s, double sim_time_s, double phase_time_s);
+
+class PhaseMachine {
+ public:
+  explicit PhaseMachine(const Scenario& scenario);
+
+  struct Decision {
+    std::string next;    // phase for step k+1, or "end"
+    bool switched = false;
+    std::string reason;  // which exit fired, e.g. "exits[0]: ee_distance_m < 0.002 for 20 steps"
+  };
+  /// Evaluates the current phase's exits on State{k}. Call once per step, in order.
+  Decision evaluate(long step, const PlantSnapshot& state);
+
+  const std::string& phase() const { return phase_->name; }
+  long phase_start_step() const { return phase_start_; }
+
+ private:
+  const Scenario& scenario_;
+  const PhaseSpec* phase_;
+  long phase_start_ = 0;
+  std::vector<int> held_steps_;  // per exit of the current phase
+};
+
+}  // namespace ffsr

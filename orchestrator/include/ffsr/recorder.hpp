@@ -1,0 +1,51 @@
+// The results folder of a run: state.csv (one row per step, `name {unit}` header),
+// commands.csv, events.jsonl, summary.json. Rows are flushed often, so a run that dies
+// keeps its recording up to the last step.
+#pragma once
+
+#include <cstdio>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "ffsr/plant_state.hpp"
+#include "ffsr/scenario.hpp"
+#include "ffsr/sha256.hpp"
+#include "ffsr/wire.hpp"
+
+namespace ffsr {
+
+/// The state.csv header for a robot: `t {s}` first, every field with its unit.
+std::string state_csv_header(const RobotSpec& robot);
+/// One state.csv row; doubles in %.17g so that the text determines the values exactly.
+std::string state_csv_row(const wire::StateMsg& state);
+
+class Recorder {
+ public:
+  Recorder(const std::string& dir, const Scenario& scenario);
+  ~Recorder();
+  Recorder(const Recorder&) = delete;
+  Recorder& operator=(const Recorder&) = delete;
+
+  void state(const wire::StateMsg& state);
+  /// role: "active" or "shadow".
+  void command(const wire::CommandMsg& command, const std::string& role, double t_s);
+  void event(const nlohmann::json& event);
+  void flush();
+  /// Closes state.csv and returns its SHA-256.
+  std::string finish_state_log();
+  void write_summary(const nlohmann::json& summary);
+  const std::string& dir() const { return dir_; }
+
+ private:
+  std::string dir_;
+  std::FILE* state_ = nullptr;
+  std::FILE* commands_ = nullptr;
+  std::FILE* events_ = nullptr;
+  Sha256 state_hash_;
+  std::string digest_;
+  size_t width_joints_ = 0, width_wheels_ = 0;
+};
+
+}  // namespace ffsr

@@ -1,0 +1,296 @@
+// ffsr: the launcher and control tool.
+//   ffsr run SCENARIO [--out DIR] [--run-id ID] [--paused] [--debug] [--quiet]
+//   ffsr ctl pause|resume|step N|run-to T|stop|status|assign CH ID [--at-step K]|shadow CH ID|unshadow CH ID [--run ID]
+//   ffsr validate SCENARIO
+#include <fcntl.h>
+#include <signal.h>
+#include <sys/stat.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <ctime>
+#include <fstream>
+#include <iostream>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <thread>
+
+#include "ffsr/cli.hpp"
+#include "ffsr/controller.hpp"
+#include "ffsr/protocol.hpp"
+#include "ffsr/scenario.hpp"
+#include "ffsr/wire.hpp"
+
+namespace ffsr {
+namespace {
+
+const char* kUsage =
+    "usage:\n"
+    "  ffsr run SCENARIO [--out DIR] [--run-id ID] [--paused] [--debug] [--quiet]\n"
+    "      start every process of the scenario (localhost-only DDS), show progress, write DIR\n"
+    "  ffsr ctl VERB [ARGS] [--run RUN_ID]   act on a running run:\n"
+    "      pause | resume | step N | run-to T_S | stop | status\n"
+    "      assign CHANNEL CONTROLLER_ID [--at-step K] | shadow CHANNEL ID | unshadow CHANNEL ID\n"
+    "  ffsr validate SCENARIO                check a scenario file and its controllers\n"
+    "exit status of run: 0 completed, 1 error, 2 fault, 3 stopped\n";
+
+const char* kCurrentRunFile = "/tmp/ffsr/current_run";
+
+std::string self_dir() {
+  char buf[4096];
+  ssize_t n = readlink("/proc/self/exe", buf, sizeof buf - 1);
+  if (n <= 0) return ".";
+  buf[n] = 0;
+  std::string p(buf);
+  return p.substr(0, p.rfind('/'));
+}
+
+std::string timestamp() {
+  std::time_t t = std::time(nullptr);
+  char buf[32];
+  std::strftime(buf, sizeof buf, "%Y%m%d_%H%M%S", std::localtime(&t));
+  return buf;
+}
+
+void mkdirs(const std::string& path) {
+  std::string partial;
+  for (size_t i = 0; i <= path.size(); ++i) {
+    if ((i == path.size() || path[i] == '/') && !partial.empty()) mkdir(partial.c_str(), 0755);
+    if (i < path.size()) partial += path[i];
+  }
+}
+
+struct Child {
+  std::string name;
+  pid_t pid = -1;
+  bool running = false;
+  int status = 0;
+};
+
+pid_t spawn(const std::string& exe, const std::vector<std::string>& args, const std::string& log_path) {
+  pid_t pid = fork();
+  if (pid < 0) throw std::runtime_error(std::string("fork: ") + std::strerror(errno));
+  if (pid == 0) {
+    setpgid(0, 0);  // Ctrl-C on the terminal reaches the launcher only; it stops the rest in order
+    int fd = open(log_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    if (fd >= 0) {
+      dup2(fd, 1);
+      dup2(fd, 2);
+      close(fd);
+    }
+    std::vector<char*> argv;
+    argv.push_back(const_cast<char*>(exe.c_str()));
+    for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
+    argv.push_back(nullptr);
+    execv(exe.c_str(), argv.data());
+    std::fprintf(stderr, "exec %s: %s\n", exe.c_str(), std::strerror(errno));
+    _exit(127);
+  }
+  return pid;
+}
+
+void reap(std::vector<Child>& children) {
+  for (auto& c : children) {
+    if (!c.running) continue;
+    int status = 0;
+    if (waitpid(c.pid, &status, WNOHANG) == c.pid) {
+      c.running = false;
+      c.status = status;
+    }
+  }
+}
+
+std::string describe_exit(int status) {
+  if (WIFEXITED(status)) return "exit status " + std::to_string(WEXITSTATUS(status));
+  if (WIFSIGNALED(status)) return std::string("killed by signal ") + strsignal(WTERMSIG(status));
+  return "unknown";
+}
+
+/// Sends `sig` to every running child, then waits up to `wait_s` for them to exit.
+void signal_all(std::vector<Child>& children, int sig, double wait_s) {
+  for (auto& c : children)
+    if (c.running) kill(c.pid, sig);
+  const double until = wall_seconds() + wait_s;
+  while (wall_seconds() < until) {
+    reap(children);
+    bool any = false;
+    for (auto& c : children) any = any || c.running;
+    if (!any) return;
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+}
+
+int cmd_validate(const std::string& path) {
+  const Scenario s = load_scenario(path);
+  check_controllers(s);
+  std::cout << "ok: " << path << ": scenario \"" << s.name << "\", " << s.robot.links.size() << " joints, "
+            << s.robot.wheels.size() << " wheels, " << s.controllers.size() << " controllers, " << s.phases.size()
+            << " phases\n";
+  return 0;
+}
+
+int cmd_run(const Args& args) {
+  if (args.positional().size() < 2) throw std::runtime_error("run needs a SCENARIO file");
+  const std::string scenario_path = args.positional()[1];
+  // Everything is validated before any process starts.
+  const Scenario scenario = load_scenario(scenario_path);
+  check_controllers(scenario);
+
+  const std::string run_id = args.get("run-id", "r" + timestamp() + "_" + std::to_string(getpid()));
+  if (!valid_run_id(run_id)) throw std::runtime_error("--run-id: expected [A-Za-z0-9_]+, got " + run_id);
+  const std::string out = args.get("out", "results/" + scenario.name + "_" + timestamp());
+  mkdirs(out + "/logs");
+  if (!std::getenv("CYCLONEDDS_URI")) setenv("CYCLONEDDS_URI", ("file://" + wire::default_dds_config_path()).c_str(), 1);
+  {
+    mkdirs("/tmp/ffsr");
+    std::ofstream(kCurrentRunFile) << run_id << "\n";
+    std::ofstream(out + "/run.json") << nlohmann::json{{"run_id", run_id}, {"domain_id", scenario.runtime.domain_id},
+                                                       {"scenario", scenario_path}, {"cyclonedds_uri", std::getenv("CYCLONEDDS_URI")}}
+                                            .dump(2)
+                                     << "\n";
+  }
+  const bool debug = args.has("debug"), quiet = args.has("quiet");
+  const std::string bin = self_dir();
+  std::vector<Child> children;
+  auto start = [&](const std::string& name, const std::string& exe, std::vector<std::string> a) {
+    if (debug) a.push_back("--debug");
+    children.push_back(Child{name, spawn(bin + "/" + exe, a, out + "/logs/" + name + ".log"), true, 0});
+  };
+  std::vector<std::string> orch_args = {"--scenario", scenario_path, "--run-id", run_id, "--out", out};
+  if (args.has("paused")) orch_args.push_back("--paused");
+  start("orchestrator", "ffsr-orchestrator", orch_args);
+  start("plant", "ffsr-plant", {"--scenario", scenario_path, "--run-id", run_id});
+  for (const auto& c : scenario.controllers)
+    start(c.id, "ffsr-controller", {"--scenario", scenario_path, "--id", c.id, "--run-id", run_id});
+
+  install_stop_handlers();
+  const bool tty = isatty(1);
+  if (!quiet)
+    std::cout << "ffsr: run " << run_id << " of " << scenario_path << " -> " << out << " (" << children.size()
+              << " processes; ffsr ctl ... acts on it)\n" << std::flush;
+  wire::Domain domain(scenario.runtime.domain_id, run_id, "launcher_" + std::to_string(getpid()));
+  wire::Reader<wire::RunStatusMsg> status(domain, wire::Delivery::BestEffort);
+  wire::RunStatusMsg last;
+  double last_print = 0;
+  std::map<std::string, bool> reported;
+  bool stopping = false;
+  while (true) {
+    reap(children);
+    for (const auto& s : status.take()) last = s;
+    for (const auto& c : children)
+      if (!c.running && !reported[c.name]) {
+        reported[c.name] = true;
+        if (c.name != "orchestrator" && last.mode != "ended")
+          std::cerr << "\nffsr: process " << c.name << " (pid " << c.pid << ") ended: " << describe_exit(c.status) << "\n";
+      }
+    if (!children[0].running) break;  // the orchestrator has written the summary
+    if (g_stop_requested && !stopping) {
+      stopping = true;
+      std::cerr << "\nffsr: stopping (Ctrl-C): the orchestrator writes the summary\n";
+      kill(children[0].pid, SIGTERM);
+    }
+    const double now = wall_seconds();
+    if (!quiet && now - last_print > (tty ? 0.2 : 2.0) && !last.mode.empty()) {
+      last_print = now;
+      const double rtf = last.wall_time_s > 0 ? last.sim_time_s / last.wall_time_s : 0;
+      char line[256];
+      std::snprintf(line, sizeof line, "step %8lld  t %8.3f s  phase %-14s  %-8s  real-time factor %6.2f",
+                    static_cast<long long>(last.step), last.sim_time_s, last.phase.c_str(), last.mode.c_str(), rtf);
+      if (tty) std::cout << "\r" << line << std::flush;
+      else std::cout << line << "\n" << std::flush;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  signal_all(children, 0, 3.0);  // they leave by themselves on the stop grant
+  signal_all(children, SIGTERM, 2.0);
+  signal_all(children, SIGKILL, 1.0);
+  if (tty && !quiet) std::cout << "\n";
+
+  int code = WIFEXITED(children[0].status) ? WEXITSTATUS(children[0].status) : 1;
+  std::ifstream in(out + "/summary.json");
+  if (!in) {
+    std::cerr << "ffsr: the orchestrator left no summary (" << describe_exit(children[0].status) << "); see " << out
+              << "/logs/orchestrator.log\n";
+    return code ? code : 1;
+  }
+  nlohmann::json s = nlohmann::json::parse(in);
+  std::cout << "ffsr: " << s["end_reason"].get<std::string>() << " (" << s["end_detail"].get<std::string>() << ")\n"
+            << "  steps " << s["steps"] << ", simulated " << s["sim_time_s"] << " s in " << s["wall_time_s"]
+            << " s wall (real-time factor " << s["real_time_factor"] << ")\n";
+  for (const auto& p : s["phases"])
+    std::cout << "  phase " << p["name"].get<std::string>() << ": steps " << p["first_step"] << "-" << p["last_step"] << "\n";
+  for (const auto& f : s["faults"])
+    std::cout << "  fault: " << f["participant"].get<std::string>() << " " << f["kind"].get<std::string>() << " at step "
+              << f["step"] << " -> " << f["policy"].get<std::string>() << "\n";
+  std::cout << "  state_log_sha256 " << s["state_log_sha256"].get<std::string>() << "\n  results in " << out << "\n";
+  return code;
+}
+
+std::string current_run(const Args& args) {
+  if (args.has("run")) return args.get("run", "");
+  if (const char* env = std::getenv("FFSR_RUN_ID")) return env;
+  std::ifstream in(kCurrentRunFile);
+  std::string id;
+  if (in >> id) return id;
+  throw std::runtime_error("no run given: use --run RUN_ID (or start one with ffsr run)");
+}
+
+int cmd_ctl(const Args& args) {
+  const auto& pos = args.positional();
+  if (pos.size() < 2) throw std::runtime_error("ctl needs a VERB");
+  std::string verb = pos[1];
+  std::vector<std::string> rest(pos.begin() + 2, pos.end());
+  if (verb == "run-to") verb = "run_to";
+  if (verb == "assign" && args.has("at-step")) rest.push_back(args.get("at-step", ""));
+  const std::string run_id = current_run(args);
+  if (!std::getenv("CYCLONEDDS_URI")) setenv("CYCLONEDDS_URI", ("file://" + wire::default_dds_config_path()).c_str(), 1);
+  const double timeout = args.number("timeout", 5.0);
+  wire::Domain domain(static_cast<int>(args.number("domain", 0)), run_id, "ctl_" + std::to_string(getpid()));
+  wire::Writer<wire::ControlRequestMsg> requests(domain);
+  wire::Reader<wire::ControlReplyMsg> replies(domain);
+  const double until = wall_seconds() + timeout;
+  auto has = [](const std::vector<std::string>& v, const std::string& x) { return std::find(v.begin(), v.end(), x) != v.end(); };
+  while (!(has(requests.matched_reader_ids(), kOrchestratorId) && has(replies.matched_writer_ids(), kOrchestratorId))) {
+    if (wall_seconds() > until) throw std::runtime_error("no orchestrator of run " + run_id + " answered within " + std::to_string(timeout) + " s");
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  const std::string request_id = std::to_string(getpid()) + "_" + std::to_string(static_cast<long long>(wall_seconds() * 1e6));
+  requests.write(wire::ControlRequestMsg{run_id, request_id, verb, rest});
+  while (wall_seconds() < until + timeout) {
+    for (const auto& r : replies.take())
+      if (r.request_id == request_id) {
+        (r.ok ? std::cout : std::cerr) << r.message << "\n";
+        return r.ok ? 0 : 1;
+      }
+    std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  }
+  throw std::runtime_error("the orchestrator did not reply");
+}
+
+}  // namespace
+}  // namespace ffsr
+
+int main(int argc, char** argv) {
+  try {
+    ffsr::Args args(argc, argv, {"paused", "debug", "quiet", "help"});
+    const auto& pos = args.positional();
+    if (args.has("help") || pos.empty()) {
+      std::cout << ffsr::kUsage;
+      return pos.empty() && !args.has("help") ? 1 : 0;
+    }
+    if (pos[0] == "run") return ffsr::cmd_run(args);
+    if (pos[0] == "ctl") return ffsr::cmd_ctl(args);
+    if (pos[0] == "validate") {
+      if (pos.size() < 2) throw std::runtime_error("validate needs a SCENARIO file");
+      return ffsr::cmd_validate(pos[1]);
+    }
+    throw std::runtime_error("unknown command " + pos[0]);
+  } catch (const std::exception& e) {
+    std::cerr << "ffsr: " << e.what() << "\n";
+    return 1;
+  }
+}

@@ -1,0 +1,95 @@
+#include "ffsr/phase_machine.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <sstream>
+
+#include "ffsr/protocol.hpp"
+
+namespace ffsr {
+namespace {
+
+double norm3(const std::array<double, 3>& v) { return std::sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]); }
+double max_abs(const std::vector<double>& v) {
+  double m = 0;
+  for (double x : v) m = std::max(m, std::abs(x));
+  return m;
+}
+const char* signal_name(Condition::Signal s) {
+  switch (s) {
+    case Condition::Signal::EeDistance: return "ee_distance_m";
+    case Condition::Signal::EeSpeed: return "ee_speed_m_s";
+    case Condition::Signal::BaseRate: return "base_rate_rad_s";
+    case Condition::Signal::JointRate: return "joint_rate_rad_s";
+    case Condition::Signal::WheelSpeed: return "wheel_speed_rad_s";
+    case Condition::Signal::SimTime: return "sim_time_s";
+    case Condition::Signal::PhaseTime: return "phase_time_s";
+  }
+  return "?";
+}
+
+}  // namespace
+
+double condition_signal(const Condition& c, const PlantSnapshot& s, double sim_time_s, double phase_time_s) {
+  switch (c.signal) {
+    case Condition::Signal::EeDistance: {
+      std::array<double, 3> d;
+      for (int i = 0; i < 3; ++i) d[i] = s.end_effector_position_m[i] - c.goal_m[i];
+      return norm3(d);
+    }
+    case Condition::Signal::EeSpeed: return norm3(s.end_effector_velocity_m_s);
+    case Condition::Signal::BaseRate: return norm3(s.base_angular_velocity_rad_s);
+    case Condition::Signal::JointRate: return max_abs(s.joint_rates_rad_s);
+    case Condition::Signal::WheelSpeed: return max_abs(s.wheel_speeds_rad_s);
+    case Condition::Signal::SimTime: return sim_time_s;
+    case Condition::Signal::PhaseTime: return phase_time_s;
+  }
+  return 0;
+}
+
+PhaseMachine::PhaseMachine(const Scenario& scenario) : scenario_(scenario), phase_(&scenario.phases.at(0)) {
+  held_steps_.assign(phase_->exits.size(), 0);
+}
+
+PhaseMachine::Decision PhaseMachine::evaluate(long step, const PlantSnapshot& state) {
+  const double t = step_time_s(step, scenario_.dt_s);
+  const double phase_t = step_time_s(step - phase_start_, scenario_.dt_s);
+  for (size_t i = 0; i < phase_->exits.size(); ++i) {
+    const PhaseExit& exit = phase_->exits[i];
+    std::ostringstream why;
+    why << "exits[" << i << "]";
+    bool fires = false;
+    // Phase time is an integer number of steps: compare with half a step of slack so that
+    // after_s = 2.0 fires at exactly 2.0 s whatever the rounding of dt.
+    if (exit.after_s && phase_t >= *exit.after_s - 0.5 * scenario_.dt_s) {
+      fires = true;
+      why << ": phase_time_s >= " << *exit.after_s;
+    }
+    if (!fires && !exit.when.empty()) {
+      bool all = true;
+      for (const auto& c : exit.when) {
+        const double v = condition_signal(c, state, t, phase_t);
+        all = all && (c.below ? v < c.bound : v > c.bound);
+      }
+      held_steps_[i] = all ? held_steps_[i] + 1 : 0;
+      if (held_steps_[i] >= exit.for_steps) {
+        fires = true;
+        why << ":";
+        for (size_t j = 0; j < exit.when.size(); ++j)
+          why << (j ? " and " : " ") << signal_name(exit.when[j].signal) << (exit.when[j].below ? " < " : " > ") << exit.when[j].bound;
+        why << " for " << exit.for_steps << " steps";
+      }
+    }
+    if (!fires) continue;
+    Decision d{exit.to, true, why.str()};
+    if (exit.to != "end") {
+      phase_ = scenario_.find_phase(exit.to);
+      phase_start_ = step + 1;
+      held_steps_.assign(phase_->exits.size(), 0);
+    }
+    return d;
+  }
+  return Decision{phase_->name, false, ""};
+}
+
+}  // namespace ffsr

@@ -1,0 +1,163 @@
+#include "ffsr/recorder.hpp"
+
+#include <sys/stat.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <cstring>
+#include <fstream>
+#include <stdexcept>
+
+namespace ffsr {
+namespace {
+
+void make_dirs(const std::string& path) {
+  std::string partial;
+  for (size_t i = 0; i <= path.size(); ++i) {
+    if (i == path.size() || path[i] == '/') {
+      if (!partial.empty() && mkdir(partial.c_str(), 0755) != 0 && errno != EEXIST)
+        throw std::runtime_error("cannot create " + partial + ": " + std::strerror(errno));
+    }
+    if (i < path.size()) partial += path[i];
+  }
+}
+
+std::FILE* open_file(const std::string& path) {
+  std::FILE* f = std::fopen(path.c_str(), "w");
+  if (!f) throw std::runtime_error("cannot write " + path + ": " + std::strerror(errno));
+  return f;
+}
+
+void num(std::string& out, double v) {
+  char buf[40];
+  std::snprintf(buf, sizeof buf, ",%.17g", v);
+  out += buf;
+}
+
+void columns(std::string& out, const std::string& base, size_t count, const std::string& unit) {
+  for (size_t i = 1; i <= count; ++i) out += "," + base + std::to_string(i) + " {" + unit + "}";
+}
+
+}  // namespace
+
+std::string state_csv_header(const RobotSpec& robot) {
+  const size_t n = robot.links.size(), m = robot.wheels.size();
+  std::string h = "t {s},step {1},phase {name}";
+  h += ",base_qw {1},base_qx {1},base_qy {1},base_qz {1}";
+  h += ",base_x {m},base_y {m},base_z {m}";
+  h += ",base_wx {rad/s},base_wy {rad/s},base_wz {rad/s}";
+  h += ",base_vx {m/s},base_vy {m/s},base_vz {m/s}";
+  columns(h, "joint_angle_", n, "rad");
+  columns(h, "joint_rate_", n, "rad/s");
+  columns(h, "wheel_angle_", m, "rad");
+  columns(h, "wheel_speed_", m, "rad/s");
+  h += ",ee_x {m},ee_y {m},ee_z {m},ee_vx {m/s},ee_vy {m/s},ee_vz {m/s}";
+  h += ",L_x {N m s},L_y {N m s},L_z {N m s},P_x {N s},P_y {N s},P_z {N s}";
+  h += ",kinetic_energy {J},max_body_L {N m s},max_body_P {N s}";
+  columns(h, "joint_torque_", n, "N m");
+  columns(h, "wheel_torque_", m, "N m");
+  columns(h, "joint_torque_saturated_", n, "1");
+  columns(h, "wheel_torque_saturated_", m, "1");
+  columns(h, "wheel_speed_saturated_", m, "1");
+  return h + "\n";
+}
+
+std::string state_csv_row(const wire::StateMsg& state) {
+  const PlantSnapshot& p = state.plant;
+  std::string r;
+  r.reserve(2048);
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%.17g,%lld,", static_cast<double>(state.header.t_ns) * 1e-9,
+                static_cast<long long>(state.header.step));
+  r += buf;
+  r += state.phase;
+  for (double v : p.base_quaternion) num(r, v);
+  for (double v : p.base_position_m) num(r, v);
+  for (double v : p.base_angular_velocity_rad_s) num(r, v);
+  for (double v : p.base_linear_velocity_m_s) num(r, v);
+  for (const auto* vec : {&p.joint_angles_rad, &p.joint_rates_rad_s, &p.wheel_angles_rad, &p.wheel_speeds_rad_s})
+    for (double v : *vec) num(r, v);
+  for (double v : p.end_effector_position_m) num(r, v);
+  for (double v : p.end_effector_velocity_m_s) num(r, v);
+  for (double v : p.angular_momentum_Nms) num(r, v);
+  for (double v : p.linear_momentum_Ns) num(r, v);
+  num(r, p.kinetic_energy_J);
+  num(r, p.max_body_angular_momentum_Nms);
+  num(r, p.max_body_linear_momentum_Ns);
+  for (double v : p.applied_joint_torque_Nm) num(r, v);
+  for (double v : p.applied_wheel_torque_Nm) num(r, v);
+  for (const auto* flags : {&p.joint_torque_saturated, &p.wheel_torque_saturated, &p.wheel_speed_saturated})
+    for (uint8_t f : *flags) r += f ? ",1" : ",0";
+  r += "\n";
+  return r;
+}
+
+Recorder::Recorder(const std::string& dir, const Scenario& scenario)
+    : dir_(dir), width_joints_(scenario.robot.links.size()), width_wheels_(scenario.robot.wheels.size()) {
+  make_dirs(dir);
+  state_ = open_file(dir + "/state.csv");
+  commands_ = open_file(dir + "/commands.csv");
+  events_ = open_file(dir + "/events.jsonl");
+  const std::string header = state_csv_header(scenario.robot);
+  std::fputs(header.c_str(), state_);
+  state_hash_.update(header);
+  const size_t width = std::max(width_joints_, width_wheels_);
+  std::string ch = "t {s},step {1},controller {id},role {name},channel {name}";
+  columns(ch, "value_", width, "N m");
+  std::fputs((ch + "\n").c_str(), commands_);
+}
+
+Recorder::~Recorder() {
+  for (std::FILE* f : {state_, commands_, events_})
+    if (f) std::fclose(f);
+}
+
+void Recorder::state(const wire::StateMsg& state) {
+  const std::string row = state_csv_row(state);
+  std::fputs(row.c_str(), state_);
+  state_hash_.update(row);
+}
+
+void Recorder::command(const wire::CommandMsg& command, const std::string& role, double t_s) {
+  for (const auto& ch : command.channels) {
+    std::string r;
+    char buf[64];
+    std::snprintf(buf, sizeof buf, "%.17g,%lld,", t_s, static_cast<long long>(command.header.step));
+    r += buf;
+    r += command.header.writer_id + "," + role + "," + ch.channel;
+    for (double v : ch.values) num(r, v);
+    r += "\n";
+    std::fputs(r.c_str(), commands_);
+  }
+}
+
+void Recorder::event(const nlohmann::json& event) {
+  const std::string line = event.dump() + "\n";
+  std::fputs(line.c_str(), events_);
+  std::fflush(events_);
+}
+
+void Recorder::flush() {
+  for (std::FILE* f : {state_, commands_, events_})
+    if (f) std::fflush(f);
+}
+
+std::string Recorder::finish_state_log() {
+  if (state_) {
+    std::fclose(state_);
+    state_ = nullptr;
+    digest_ = state_hash_.hex_digest();
+  }
+  return digest_;
+}
+
+void Recorder::write_summary(const nlohmann::json& summary) {
+  const std::string tmp = dir_ + "/summary.json.tmp";
+  {
+    std::ofstream out(tmp);
+    out << summary.dump(2) << "\n";
+  }
+  std::rename(tmp.c_str(), (dir_ + "/summary.json").c_str());
+}
+
+}  // namespace ffsr

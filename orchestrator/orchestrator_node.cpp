@@ -1,0 +1,622 @@
+#include "orchestrator_node.hpp"
+
+#include <spdlog/spdlog.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <sstream>
+#include <thread>
+
+#include "ffsr/cli.hpp"
+
+namespace ffsr {
+
+using nlohmann::json;
+
+namespace {
+
+bool contains(const std::vector<std::string>& v, const std::string& x) { return std::find(v.begin(), v.end(), x) != v.end(); }
+
+const char* policy_name(FaultPolicy p) {
+  switch (p) {
+    case FaultPolicy::Abort: return "abort";
+    case FaultPolicy::Hold: return "hold";
+    case FaultPolicy::Zero: return "zero";
+    case FaultPolicy::Failover: return "failover";
+  }
+  return "?";
+}
+
+}  // namespace
+
+OrchestratorNode::OrchestratorNode(const Scenario& scenario, const OrchestratorOptions& options)
+    : scenario_(scenario),
+      options_(options),
+      recorder_(options.out_dir, scenario),
+      phases_(scenario),
+      domain_(scenario.runtime.domain_id, options.run_id, kOrchestratorId),
+      grant_writer_(domain_),
+      event_writer_(domain_),
+      status_writer_(domain_),
+      reply_writer_(domain_),
+      state_reader_(domain_),
+      command_reader_(domain_),
+      announce_reader_(domain_),
+      control_reader_(domain_) {
+  // Required at the start: every controller a phase, a schedule entry or a failover names.
+  for (const auto& phase : scenario.phases) {
+    for (const auto& [ch, id] : phase.assign) required_.insert(id);
+    for (const auto& [ch, ids] : phase.shadow) required_.insert(ids.begin(), ids.end());
+  }
+  for (const auto& [name, ch] : scenario.channels)
+    if (ch.fault_policy == FaultPolicy::Failover) required_.insert(ch.standby);
+  for (const auto& s : scenario.schedule) {
+    required_.insert(s.controller);
+    pending_.emplace(s.step, std::make_pair(s.channel, s.controller));
+  }
+  created_s_ = wall_seconds();
+  state_reader_.on_data([this] { on_states(); });
+  command_reader_.on_data([this] { on_commands(); });
+  announce_reader_.on_data([this] { on_announcements(); });
+  control_reader_.on_data([this] { on_control(); });
+}
+
+// ---------------------------------------------------------------- listeners
+
+void OrchestratorNode::on_states() {
+  std::lock_guard<std::mutex> lock(mu_);
+  for (auto& s : state_reader_.take()) handle_state(s);
+}
+
+void OrchestratorNode::on_commands() {
+  std::lock_guard<std::mutex> lock(mu_);
+  for (auto& c : command_reader_.take()) handle_command(c);
+  flush_commands();
+}
+
+void OrchestratorNode::on_announcements() {
+  std::lock_guard<std::mutex> lock(mu_);
+  for (auto& a : announce_reader_.take()) {
+    if (a.run_id != options_.run_id) continue;
+    const bool is_new = !announced_.count(a.participant_id);
+    if (is_new || announced_[a.participant_id].ready != a.ready)
+      log_event("announce", last_state_step_, {{"participant", a.participant_id}, {"role", a.role}, {"ready", a.ready},
+                                               {"pid", a.pid}, {"host", a.host}});
+    announced_[a.participant_id] = a;
+  }
+}
+
+void OrchestratorNode::on_control() {
+  std::lock_guard<std::mutex> lock(mu_);
+  for (auto& req : control_reader_.take()) {
+    if (req.run_id != options_.run_id) continue;
+    std::string message = reply_to(req);
+    const bool ok = message.rfind("error: ", 0) != 0;
+    log_event("control", last_state_step_, {{"verb", req.verb}, {"args", req.args}, {"ok", ok}, {"reply", message}});
+    reply_writer_.write(wire::ControlReplyMsg{options_.run_id, req.request_id, ok, message});
+  }
+}
+
+// ---------------------------------------------------------------- start
+
+bool OrchestratorNode::barrier(std::string* missing) const {
+  std::ostringstream why;
+  auto plant = announced_.find(kPlantId);
+  if (plant == announced_.end()) {
+    why << "plant (not announced)";
+  } else {
+    if (!plant->second.ready) why << "plant (grant reader not matched) ";
+    if (!contains(plant->second.state_readers, kOrchestratorId)) why << "plant (state not matched to orchestrator) ";
+  }
+  for (const auto& id : required_) {
+    auto a = announced_.find(id);
+    if (a == announced_.end()) {
+      why << id << " (not announced) ";
+    } else if (!a->second.ready) {
+      why << id << " (not matched) ";
+    } else if (plant != announced_.end() && !contains(plant->second.state_readers, id)) {
+      why << id << " (plant state not yet matched) ";
+    }
+  }
+  if (!contains(grant_writer_.matched_reader_ids(), kPlantId)) why << "plant (grant writer not matched) ";
+  *missing = why.str();
+  return missing->empty();
+}
+
+void OrchestratorNode::start() {
+  started_s_ = wall_seconds();
+  mode_ = options_.start_paused ? Mode::Paused : Mode::Running;
+  next_phase_ = scenario_.phases.front().name;
+  wire::GrantMsg g;
+  g.header = wire::Header{options_.run_id, 0, -1, 0, kOrchestratorId};
+  g.next_phase = next_phase_;
+  g.next_assignment = assignment_for(next_phase_, 0);
+  grant_writer_.write(g);
+  plant_deadline_s_ = started_s_ + scenario_.runtime.step_timeout_s + 1.0;  // State{0}
+  grant_sent_s_ = started_s_;
+  json who = json::object();
+  for (const auto& [id, a] : announced_) who[id] = {{"role", a.role}, {"pid", a.pid}, {"host", a.host}};
+  log_event("start", 0, {{"participants", who}, {"paused", options_.start_paused},
+                         {"barrier_wall_s", started_s_ - created_s_}});
+}
+
+// ---------------------------------------------------------------- the step
+
+void OrchestratorNode::handle_state(wire::StateMsg& state) {
+  if (mode_ == Mode::Ended) return;
+  if (auto why = check_header(state.header, options_.run_id, 0, last_state_step_ + 1)) {
+    reject(state.header.writer_id, state.header.step, "state " + *why);
+    return;
+  }
+  if (state.header.writer_id != kPlantId) {
+    reject(state.header.writer_id, state.header.step, "state from a participant that is not the plant");
+    return;
+  }
+  const int64_t k = state.header.step;
+  recorder_.state(state);
+  if (k > 0 && grant_) {  // what the plant applied over step k-1: the last revision it was sent
+    for (const auto& src : grant_->sources) {
+      const std::string who = src.kind == wire::SourceKind::Controller ? src.controller
+                              : src.kind == wire::SourceKind::Hold     ? kHoldSource
+                                                                       : kZeroSource;
+      auto& spans = assignment_log_[src.channel];
+      if (spans.empty() || spans.back().name != who) spans.push_back({who, k - 1, k - 1});
+      else spans.back().last = k - 1;
+    }
+  }
+  if (phase_log_.empty() || phase_log_.back().name != state.phase) phase_log_.push_back({state.phase, k, k});
+  else phase_log_.back().last = k;
+
+  last_state_step_ = k;
+  last_state_ = state;
+  grant_.reset();
+  StepCommands& sc = steps_[k];
+  sc.have_state = true;
+  sc.assignment = state.assignment;
+  sc.deadline_s = wall_seconds() + scenario_.runtime.step_timeout_s;
+  for (const auto& [id, cmd] : sc.received)  // early arrivals that had no state to be judged by
+    if (!expected_at(sc, id)) reject(id, k, "command from a controller not assigned at step " + std::to_string(k));
+
+  const PhaseMachine::Decision d = phases_.evaluate(k, state.plant);
+  if (d.switched) {
+    const auto& p = state.plant;
+    log_event("phase", k, {{"from", state.phase}, {"to", d.next}, {"first_step", k + 1}, {"reason", d.reason},
+                           {"ee_position_m", p.end_effector_position_m}, {"ee_velocity_m_s", p.end_effector_velocity_m_s},
+                           {"base_angular_velocity_rad_s", p.base_angular_velocity_rad_s}});
+  }
+  next_phase_ = d.next;
+  if (d.next == "end") {
+    finish("completed", "phase " + state.phase + " " + d.reason);
+    return;
+  }
+  if (step_time_s(k, scenario_.dt_s) >= scenario_.max_time_s - 0.5 * scenario_.dt_s) {
+    finish("completed", "max_time_s reached");
+    return;
+  }
+  if (run_to_ns_ && state.header.t_ns >= *run_to_ns_) {
+    run_to_ns_.reset();
+    mode_ = Mode::Paused;
+    log_event("pause", k, {{"reason", "run-to reached"}});
+  }
+  flush_commands();
+  maybe_grant();
+}
+
+void OrchestratorNode::maybe_grant() {
+  if (mode_ != Mode::Running || grant_ || last_state_step_ < 0 || next_phase_ == "end") return;
+  if (grant_budget_ == 0) {
+    grant_budget_ = -1;
+    mode_ = Mode::Paused;
+    log_event("pause", last_state_step_, {{"reason", "step budget used"}});
+    return;
+  }
+  send_grant();
+  if (grant_budget_ > 0) --grant_budget_;
+}
+
+void OrchestratorNode::send_grant() {
+  const int64_t k = last_state_step_;
+  wire::GrantMsg g;
+  g.header = wire::Header{options_.run_id, 0, k, step_time_ns(k, scenario_.dt_s), kOrchestratorId};
+  g.sources = sources_for(last_state_.assignment);
+  g.next_phase = next_phase_;
+  g.next_assignment = assignment_for(next_phase_, k + 1);
+  grant_ = g;
+  grant_writer_.write(g);
+  grant_sent_s_ = wall_seconds();
+  plant_deadline_s_ = grant_sent_s_ + scenario_.runtime.step_timeout_s;
+}
+
+std::vector<wire::ChannelSource> OrchestratorNode::sources_for(const wire::Assignment& assignment) const {
+  std::vector<wire::ChannelSource> sources;
+  for (const auto& ca : assignment) {
+    std::string who = ca.active;
+    if (dead_.count(who)) {  // the channel's fault policy decided a substitute
+      auto it = overrides_.find(ca.channel);
+      who = it != overrides_.end() ? it->second : kHoldSource;
+    }
+    wire::ChannelSource src{ca.channel, wire::SourceKind::Controller, who};
+    if (who == kHoldSource) src = {ca.channel, wire::SourceKind::Hold, ""};
+    if (who == kZeroSource) src = {ca.channel, wire::SourceKind::Zero, ""};
+    sources.push_back(src);
+  }
+  return sources;
+}
+
+wire::Assignment OrchestratorNode::assignment_for(const std::string& phase, int64_t step) {
+  // Live swaps due by this step take effect now, and for the rest of the run.
+  for (auto it = pending_.begin(); it != pending_.end() && it->first <= step;) {
+    overrides_[it->second.first] = it->second.second;
+    log_event("assign", step, {{"channel", it->second.first}, {"controller", it->second.second}, {"first_step", step}});
+    it = pending_.erase(it);
+  }
+  wire::Assignment a = phase_assignment(*scenario_.find_phase(phase));
+  for (auto& ca : a) {
+    auto o = overrides_.find(ca.channel);
+    if (o != overrides_.end()) ca.active = o->second;
+    std::set<std::string> shadows(ca.shadows.begin(), ca.shadows.end());
+    auto extra = extra_shadows_.find(ca.channel);
+    if (extra != extra_shadows_.end()) shadows.insert(extra->second.begin(), extra->second.end());
+    const ChannelSpec& spec = scenario_.channels.at(ca.channel);
+    if (spec.fault_policy == FaultPolicy::Failover) shadows.insert(spec.standby);  // a warm standby answers every step
+    ca.shadows.clear();
+    for (const auto& s : shadows)
+      if (s != ca.active && !dead_.count(s)) ca.shadows.push_back(s);
+  }
+  return a;
+}
+
+// ---------------------------------------------------------------- commands
+
+bool OrchestratorNode::expected_at(const StepCommands& sc, const std::string& id) const {
+  return takes_part(sc.assignment, id) && !dead_.count(id);
+}
+
+bool OrchestratorNode::step_complete(const StepCommands& sc) const {
+  if (!sc.have_state) return false;
+  for (const auto& id : participants_of(sc.assignment))
+    if (!dead_.count(id) && !sc.received.count(id)) return false;
+  return true;
+}
+
+void OrchestratorNode::handle_command(wire::CommandMsg& cmd) {
+  if (mode_ == Mode::Ended) return;
+  const std::string id = cmd.header.writer_id;
+  const int64_t k = cmd.header.step;
+  if (cmd.header.run_id != options_.run_id) return reject(id, k, "command from another run (" + cmd.header.run_id + ")");
+  if (cmd.header.epoch != 0) return reject(id, k, "command from epoch " + std::to_string(cmd.header.epoch));
+  if (!scenario_.find_controller(id)) return reject(id, k, "command from a stranger (not a controller of this scenario)");
+  if (dead_.count(id)) return reject(id, k, "command from a controller already declared faulty");
+  const bool open = steps_.count(k) > 0;
+  if (k > last_state_step_ + 1) return reject(id, k, "command from the future (newest state is step " + std::to_string(last_state_step_) + ")");
+  if (k <= last_state_step_ && !open) return reject(id, k, "stale command for step " + std::to_string(k));
+  StepCommands& sc = steps_[k];
+  if (sc.received.count(id)) return reject(id, k, "duplicate command for step " + std::to_string(k));
+  if (auto why = check_command_content(cmd, scenario_.robot)) {
+    reject(id, k, "command " + *why);
+    if (!sc.have_state || expected_at(sc, id)) fault(id, "misbehaving", k, *why);
+    return;
+  }
+  if (sc.have_state && !expected_at(sc, id))
+    return reject(id, k, "command from a controller not assigned at step " + std::to_string(k));
+  sc.received[id] = std::move(cmd);
+  if (grant_ && k == last_state_step_)  // the plant can only be slow once it has what it needs
+    plant_deadline_s_ = std::max(plant_deadline_s_, wall_seconds() + scenario_.runtime.step_timeout_s);
+}
+
+void OrchestratorNode::flush_commands() {
+  while (!steps_.empty()) {
+    auto it = steps_.begin();
+    if (!step_complete(it->second)) return;
+    const double t = step_time_s(it->first, scenario_.dt_s);
+    for (const auto& [id, cmd] : it->second.received) {
+      bool active = false;
+      for (const auto& ca : it->second.assignment) active = active || ca.active == id;
+      recorder_.command(cmd, active ? "active" : "shadow", t);
+    }
+    steps_.erase(it);
+  }
+}
+
+void OrchestratorNode::reject(const std::string& sender, int64_t step, const std::string& reason) {
+  ++rejected_;
+  log_event("rejected", step, {{"sender", sender}, {"sample_step", step}, {"reason", reason}});
+}
+
+// ---------------------------------------------------------------- faults
+
+void OrchestratorNode::fault(const std::string& participant, const std::string& kind, int64_t step, const std::string& detail) {
+  if (mode_ == Mode::Ended || dead_.count(participant)) return;
+  // The channels it was driving at that step (directly, or as a failover substitute).
+  std::vector<std::string> channels;
+  auto sc = steps_.find(step);
+  const wire::Assignment& assignment = sc != steps_.end() && sc->second.have_state ? sc->second.assignment : last_state_.assignment;
+  for (const auto& src : sources_for(assignment))
+    if (src.kind == wire::SourceKind::Controller && src.controller == participant) channels.push_back(src.channel);
+  dead_.insert(participant);
+
+  json record = {{"participant", participant}, {"kind", kind}, {"step", step}, {"detail", detail},
+                 {"channels", channels}, {"wall_time_s", wall_seconds() - started_s_}};
+  std::string policies;
+  for (const auto& ch : channels) {
+    const ChannelSpec& spec = scenario_.channels.at(ch);
+    policies += (policies.empty() ? "" : ",") + std::string(policy_name(spec.fault_policy));
+    switch (spec.fault_policy) {
+      case FaultPolicy::Abort: break;
+      case FaultPolicy::Hold: overrides_[ch] = kHoldSource; break;
+      case FaultPolicy::Zero: overrides_[ch] = kZeroSource; break;
+      case FaultPolicy::Failover:
+        if (dead_.count(spec.standby) || participant == spec.standby) {
+          record["policy"] = "failover";
+          record["detail"] = detail + "; standby " + spec.standby + " unavailable";
+          faults_.push_back(record);
+          log_event("fault", step, record);
+          finish("fault", participant + " " + kind + " at step " + std::to_string(step) + " (" + detail +
+                              "), and the standby " + spec.standby + " is unavailable");
+          return;
+        }
+        overrides_[ch] = spec.standby;
+        record["handover_step"] = step;
+        record["standby"] = spec.standby;
+        break;
+    }
+    if (spec.fault_policy == FaultPolicy::Abort) {
+      record["policy"] = "abort";
+      faults_.push_back(record);
+      log_event("fault", step, record);
+      finish("fault", participant + " " + kind + " at step " + std::to_string(step) + ": " + detail);
+      return;
+    }
+  }
+  record["policy"] = channels.empty() ? "dropped (shadow)" : policies;
+  faults_.push_back(record);
+  log_event("fault", step, record);
+  spdlog::warn("orchestrator: {} {} at step {}: {} -> {}", participant, kind, step, detail, record["policy"].get<std::string>());
+  if (grant_ && !channels.empty()) {  // the plant is waiting at this step: tell it what to apply instead
+    grant_->revision += 1;
+    grant_->sources = sources_for(last_state_.assignment);
+    grant_->next_assignment = assignment_for(next_phase_, last_state_step_ + 1);
+    grant_writer_.write(*grant_);
+    plant_deadline_s_ = wall_seconds() + scenario_.runtime.step_timeout_s;
+    log_event("grant_revised", last_state_step_, {{"revision", grant_->revision}});
+  }
+  flush_commands();
+}
+
+// ---------------------------------------------------------------- housekeeping
+
+void OrchestratorNode::tick(double now) {
+  if (mode_ == Mode::Waiting) {
+    std::string missing;
+    if (barrier(&missing)) {
+      start();
+    } else if (!options_.debug && now - created_s_ > scenario_.runtime.start_timeout_s) {
+      finish("error", "start barrier not met within " + std::to_string(scenario_.runtime.start_timeout_s) + " s: waiting for " + missing);
+    }
+    return;
+  }
+  if (mode_ == Mode::Ended) return;
+  if (!options_.debug) {
+    for (auto& [k, sc] : steps_) {
+      if (!sc.have_state || now < sc.deadline_s || step_complete(sc)) continue;
+      for (const auto& id : participants_of(sc.assignment)) {
+        if (dead_.count(id) || sc.received.count(id)) continue;
+        std::ostringstream d;
+        d << "no command for step " << k << " within " << scenario_.runtime.step_timeout_s << " s";
+        fault(id, "timeout", k, d.str());
+        if (mode_ == Mode::Ended) return;
+      }
+      break;  // steps_ may have changed
+    }
+    // The plant is late only if it holds the grant and every command the grant names.
+    bool plant_has_all = last_state_step_ < 0;
+    if (grant_) {
+      plant_has_all = true;
+      auto sc = steps_.find(last_state_step_);
+      for (const auto& src : grant_->sources)
+        if (src.kind == wire::SourceKind::Controller)
+          plant_has_all = plant_has_all && sc != steps_.end() ? sc->second.received.count(src.controller) > 0 : plant_has_all;
+    }
+    if ((grant_ || last_state_step_ < 0) && plant_has_all && now > plant_deadline_s_) {
+      const int64_t k = last_state_step_ + 1;
+      json record = {{"participant", kPlantId}, {"kind", "timeout"}, {"step", k}, {"policy", "abort"},
+                     {"detail", "no state for step " + std::to_string(k)}, {"wall_time_s", now - started_s_}};
+      faults_.push_back(record);
+      log_event("fault", k, record);
+      finish("fault", "plant: no state for step " + std::to_string(k) + " within " +
+                          std::to_string(scenario_.runtime.step_timeout_s) + " s of its grant");
+      return;
+    }
+  }
+  if (now - last_status_s_ > 0.1) publish_status();
+  if (now - last_flush_s_ > 0.2) {
+    recorder_.flush();
+    last_flush_s_ = now;
+  }
+}
+
+void OrchestratorNode::log_event(const std::string& kind, int64_t step, json fields) {
+  json e = {{"kind", kind}, {"step", step}, {"t_s", step >= 0 ? step_time_s(step, scenario_.dt_s) : 0.0}};
+  for (auto& [key, value] : fields.items()) e[key] = value;
+  recorder_.event(e);
+  wire::EventMsg msg{wire::Header{options_.run_id, 0, step, step >= 0 ? step_time_ns(step, scenario_.dt_s) : 0, kOrchestratorId},
+                     kind, e.dump()};
+  event_writer_.write(msg);
+}
+
+void OrchestratorNode::publish_status() {
+  last_status_s_ = wall_seconds();
+  wire::RunStatusMsg s;
+  s.run_id = options_.run_id;
+  s.step = last_state_step_;
+  s.sim_time_s = last_state_step_ >= 0 ? step_time_s(last_state_step_, scenario_.dt_s) : 0;
+  s.wall_time_s = started_s_ > 0 ? (mode_ == Mode::Ended ? ended_s_ : last_status_s_) - started_s_ : 0;
+  s.phase = last_state_.phase;
+  s.mode = mode_ == Mode::Waiting ? "waiting" : mode_ == Mode::Running ? "running" : mode_ == Mode::Paused ? "paused" : "ended";
+  s.end_reason = end_reason_;
+  s.assignment = last_state_.assignment;
+  status_writer_.write(s);
+}
+
+int64_t OrchestratorNode::decided_through() const { return last_state_step_ + (grant_ ? 1 : 0); }
+
+std::string OrchestratorNode::reply_to(const wire::ControlRequestMsg& req) {
+  const auto& a = req.args;
+  auto number = [&](size_t i) -> double {
+    if (i >= a.size()) throw std::runtime_error("missing argument");
+    return std::stod(a[i]);
+  };
+  try {
+    if (mode_ == Mode::Ended) return "error: the run has ended (" + end_reason_ + ")";
+    if (req.verb == "status") {
+      std::ostringstream s;
+      s << "step " << last_state_step_ << ", t " << step_time_s(std::max<int64_t>(0, last_state_step_), scenario_.dt_s)
+        << " s, phase " << last_state_.phase << ", mode "
+        << (mode_ == Mode::Waiting ? "waiting" : mode_ == Mode::Running ? "running" : "paused");
+      for (const auto& ca : last_state_.assignment) {
+        s << ", " << ca.channel << "=" << ca.active;
+        for (const auto& sh : ca.shadows) s << " (shadow " << sh << ")";
+      }
+      return s.str();
+    }
+    if (mode_ == Mode::Waiting && req.verb != "stop") return "error: the run has not started yet";
+    if (req.verb == "pause") {
+      mode_ = Mode::Paused;
+      return "paused at step " + std::to_string(last_state_step_);
+    }
+    if (req.verb == "resume") {
+      mode_ = Mode::Running;
+      grant_budget_ = -1;
+      maybe_grant();
+      return "running from step " + std::to_string(last_state_step_);
+    }
+    if (req.verb == "step") {
+      const long n = static_cast<long>(number(0));
+      if (n < 1) return "error: step needs a count >= 1";
+      grant_budget_ = n;
+      mode_ = Mode::Running;
+      maybe_grant();
+      return "stepping " + std::to_string(n) + " steps from step " + std::to_string(last_state_step_);
+    }
+    if (req.verb == "run_to") {
+      const double t = number(0);
+      run_to_ns_ = static_cast<int64_t>(std::llround(t * 1e9));
+      grant_budget_ = -1;
+      mode_ = Mode::Running;
+      maybe_grant();
+      return "running to t = " + a[0] + " s";
+    }
+    if (req.verb == "stop") {
+      finish("stopped", "ffsr ctl stop");
+      return "stopped";
+    }
+    if (req.verb == "assign" || req.verb == "shadow" || req.verb == "unshadow") {
+      if (a.size() < 2) return "error: " + req.verb + " needs CHANNEL CONTROLLER_ID";
+      const std::string& channel = a[0];
+      const std::string& id = a[1];
+      if (!scenario_.channels.count(channel)) return "error: unknown channel " + channel;
+      if (!scenario_.find_controller(id)) return "error: " + id + " is not a controller of this scenario";
+      if (req.verb == "unshadow") {
+        extra_shadows_[channel].erase(id);
+        return id + " no longer shadows " + channel + " from step " + std::to_string(decided_through() + 1);
+      }
+      if (dead_.count(id)) return "error: " + id + " has been declared faulty";
+      auto ann = announced_.find(id);
+      if (ann == announced_.end() || !ann->second.ready) return "error: " + id + " has not announced itself ready";
+      if (!contains(ann->second.channels, channel)) return "error: " + id + " does not drive " + channel;
+      auto plant = announced_.find(kPlantId);
+      if (plant == announced_.end() || !contains(plant->second.state_readers, id))
+        return "error: the plant's state has not reached " + id + " yet; try again";
+      if (req.verb == "shadow") {
+        extra_shadows_[channel].insert(id);
+        return id + " shadows " + channel + " from step " + std::to_string(decided_through() + 1);
+      }
+      int64_t at = decided_through() + 1;
+      if (a.size() >= 3) {
+        at = static_cast<int64_t>(number(2));
+        if (at <= decided_through())
+          return "error: step " + a[2] + " is already decided; the earliest is " + std::to_string(decided_through() + 1);
+      }
+      pending_.emplace(at, std::make_pair(channel, id));
+      return channel + " moves to " + id + " at step " + std::to_string(at);
+    }
+    return "error: unknown verb " + req.verb;
+  } catch (const std::exception& e) {
+    return "error: bad argument for " + req.verb + ": " + e.what();
+  }
+}
+
+json OrchestratorNode::summary() const {
+  const int64_t steps = std::max<int64_t>(0, last_state_step_);
+  const double sim = step_time_s(steps, scenario_.dt_s);
+  const double wall = started_s_ > 0 ? ended_s_ - started_s_ : 0;
+  json phases = json::array();
+  for (const auto& p : phase_log_) phases.push_back({{"name", p.name}, {"first_step", p.first}, {"last_step", p.last}});
+  json assignments = json::array();
+  for (const auto& [ch, spans] : assignment_log_)
+    for (const auto& s : spans)
+      assignments.push_back({{"channel", ch}, {"controller", s.name}, {"first_step", s.first}, {"last_step", s.last}});
+  json participants = json::object();
+  for (const auto& [id, a] : announced_) participants[id] = {{"role", a.role}, {"type", a.controller_type}, {"pid", a.pid}, {"host", a.host}};
+  return json{{"run_id", options_.run_id},
+              {"scenario", scenario_.name},
+              {"scenario_file", options_.scenario_path},
+              {"end_reason", end_reason_},
+              {"end_detail", end_detail_},
+              {"steps", steps},
+              {"states_recorded", last_state_step_ + 1},
+              {"dt_s", scenario_.dt_s},
+              {"sim_time_s", sim},
+              {"wall_time_s", wall},
+              {"real_time_factor", wall > 0 ? sim / wall : 0.0},
+              {"phases", phases},
+              {"assignments", assignments},
+              {"faults", faults_},
+              {"rejected_samples", rejected_},
+              {"participants", participants},
+              {"state_log_sha256", ""}};
+}
+
+void OrchestratorNode::finish(const std::string& reason, const std::string& detail) {
+  if (mode_ == Mode::Ended) return;
+  mode_ = Mode::Ended;
+  ended_s_ = wall_seconds();
+  end_reason_ = reason;
+  end_detail_ = detail;
+  wire::GrantMsg stop;
+  stop.header = wire::Header{options_.run_id, 0, last_state_step_, 0, kOrchestratorId};
+  stop.stop = true;
+  grant_writer_.write(stop);
+  // Whatever commands did arrive are kept, complete steps or not.
+  for (const auto& [k, sc] : steps_)
+    for (const auto& [id, cmd] : sc.received) recorder_.command(cmd, "unsettled", step_time_s(k, scenario_.dt_s));
+  steps_.clear();
+  log_event("end", last_state_step_, {{"end_reason", reason}, {"detail", detail}});
+  publish_status();
+  json s = summary();
+  s["state_log_sha256"] = recorder_.finish_state_log();
+  recorder_.flush();
+  recorder_.write_summary(s);
+  if (reason == "completed") spdlog::info("orchestrator: completed: {}", detail);
+  else spdlog::error("orchestrator: run ended {}: {}", reason, detail);
+}
+
+int OrchestratorNode::run() {
+  while (true) {
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      if (g_stop_requested && mode_ != Mode::Ended) finish("stopped", "stop signal");
+      if (mode_ == Mode::Ended) break;
+      tick(wall_seconds());
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  }
+  // Let the stop grant and the final status reach everyone before the participant goes.
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  if (end_reason_ == "completed") return 0;
+  if (end_reason_ == "fault") return 2;
+  if (end_reason_ == "stopped") return 3;
+  return 1;
+}
+
+}  // namespace ffsr

@@ -1,0 +1,120 @@
+// The orchestrator: owns simulated time and the phase sequence. It starts the run once
+// every required participant is matched, grants steps, assigns channels, detects dead or
+// misbehaving controllers and applies each channel's fault policy, answers the control
+// tool, and writes the results folder.
+#pragma once
+
+#include <map>
+#include <mutex>
+#include <optional>
+#include <set>
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+#include "ffsr/phase_machine.hpp"
+#include "ffsr/protocol.hpp"
+#include "ffsr/recorder.hpp"
+#include "ffsr/wire.hpp"
+
+namespace ffsr {
+
+struct OrchestratorOptions {
+  std::string run_id;
+  std::string out_dir;
+  std::string scenario_path;
+  bool debug = false;         // no wall-clock timeouts
+  bool start_paused = false;  // hold at step 0 until `ffsr ctl resume`
+};
+
+class OrchestratorNode {
+ public:
+  OrchestratorNode(const Scenario& scenario, const OrchestratorOptions& options);
+  /// Runs to the end; returns 0 completed, 1 error, 2 fault, 3 stopped.
+  int run();
+
+ private:
+  enum class Mode { Waiting, Running, Paused, Ended };
+  struct StepCommands {
+    bool have_state = false;
+    wire::Assignment assignment;  // of this step, from its State
+    std::map<std::string, wire::CommandMsg> received;
+    std::set<std::string> given_up;  // expected but declared faulty
+    double deadline_s = 0;
+  };
+
+  void on_states();
+  void on_commands();
+  void on_announcements();
+  void on_control();
+
+  // All below run with mu_ held.
+  void tick(double now);
+  bool barrier(std::string* missing) const;
+  void start();
+  void handle_state(wire::StateMsg& state);
+  void handle_command(wire::CommandMsg& command);
+  bool expected_at(const StepCommands& sc, const std::string& id) const;
+  bool step_complete(const StepCommands& sc) const;
+  void flush_commands();
+  void reject(const std::string& sender, int64_t step, const std::string& reason);
+  void fault(const std::string& participant, const std::string& kind, int64_t step, const std::string& detail);
+  std::vector<wire::ChannelSource> sources_for(const wire::Assignment& assignment) const;
+  wire::Assignment assignment_for(const std::string& phase, int64_t step);
+  void maybe_grant();
+  void send_grant();
+  void finish(const std::string& reason, const std::string& detail);
+  void log_event(const std::string& kind, int64_t step, nlohmann::json fields);
+  void publish_status();
+  std::string reply_to(const wire::ControlRequestMsg& req);
+  int64_t decided_through() const;
+  nlohmann::json summary() const;
+
+  const Scenario& scenario_;
+  OrchestratorOptions options_;
+  std::mutex mu_;
+  Recorder recorder_;
+  PhaseMachine phases_;
+  wire::Domain domain_;
+  wire::Writer<wire::GrantMsg> grant_writer_;
+  wire::Writer<wire::EventMsg> event_writer_;
+  wire::Writer<wire::RunStatusMsg> status_writer_;
+  wire::Writer<wire::ControlReplyMsg> reply_writer_;
+  wire::Reader<wire::StateMsg> state_reader_;
+  wire::Reader<wire::CommandMsg> command_reader_;
+  wire::Reader<wire::AnnouncementMsg> announce_reader_;
+  wire::Reader<wire::ControlRequestMsg> control_reader_;
+
+  Mode mode_ = Mode::Waiting;
+  std::set<std::string> required_;
+  std::map<std::string, wire::AnnouncementMsg> announced_;
+  double created_s_ = 0, started_s_ = 0, ended_s_ = 0;
+
+  int64_t last_state_step_ = -1;  // newest State received
+  wire::StateMsg last_state_;
+  std::string next_phase_;        // phase for last_state_step_ + 1 ("end" when over)
+  std::optional<wire::GrantMsg> grant_;  // for last_state_step_, once sent
+  double grant_sent_s_ = 0;
+  double plant_deadline_s_ = 0;
+  std::map<int64_t, StepCommands> steps_;
+
+  // Channel ownership beyond the phase table: live swaps and fault policies.
+  std::map<std::string, std::string> overrides_;                       // channel -> controller or $hold/$zero
+  std::multimap<int64_t, std::pair<std::string, std::string>> pending_;  // step -> (channel, controller)
+  std::map<std::string, std::set<std::string>> extra_shadows_;
+  std::set<std::string> dead_;
+
+  long grant_budget_ = -1;  // >= 0: grants left before pausing (ctl step N)
+  std::optional<int64_t> run_to_ns_;
+
+  // Record for the summary.
+  struct Span { std::string name; int64_t first, last; };
+  std::vector<Span> phase_log_;
+  std::map<std::string, std::vector<Span>> assignment_log_;  // channel -> controllers applied
+  nlohmann::json faults_ = nlohmann::json::array();
+  long rejected_ = 0;
+  std::string end_reason_, end_detail_;
+  double last_status_s_ = 0, last_flush_s_ = 0;
+};
+
+}  // namespace ffsr

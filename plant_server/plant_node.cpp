@@ -1,0 +1,166 @@
+#include "plant_node.hpp"
+
+#include <spdlog/spdlog.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <thread>
+
+#include "ffsr/cli.hpp"
+
+namespace ffsr {
+
+PlantNode::PlantNode(const Scenario& scenario, const PlantNodeOptions& options)
+    : scenario_(scenario),
+      options_(options),
+      model_(scenario),
+      domain_(scenario.runtime.domain_id, options.run_id, kPlantId),
+      state_writer_(domain_),
+      announce_writer_(domain_),
+      grant_reader_(domain_),
+      command_reader_(domain_) {
+  for (const auto& channel : known_channels())
+    last_applied_[channel] = std::vector<double>(static_cast<size_t>(channel_width(scenario.robot, channel)), 0.0);
+  grant_reader_.on_data([this] { on_grants(); });
+  command_reader_.on_data([this] { on_commands(); });
+}
+
+void PlantNode::on_grants() {
+  std::lock_guard<std::mutex> lock(mu_);
+  last_activity_s_ = wall_seconds();
+  for (auto& g : grant_reader_.take()) {
+    if (g.header.run_id != options_.run_id) {
+      ++rejected_;
+      spdlog::warn("plant: grant from another run ({}) dropped", g.header.run_id);
+      continue;
+    }
+    if (g.stop) {
+      stop_ = true;
+      continue;
+    }
+    if (g.header.step == -1) {  // the start grant
+      if (step_ != -1) continue;
+      phase_ = g.next_phase;
+      assignment_ = g.next_assignment;
+      step_ = 0;
+      publish_state();
+      continue;
+    }
+    if (g.header.step != step_) {
+      ++rejected_;
+      spdlog::debug("plant: grant for step {} dropped at step {}", g.header.step, step_);
+      continue;
+    }
+    if (!grant_ || g.revision > grant_->revision) grant_ = std::move(g);
+  }
+  try_advance();
+}
+
+void PlantNode::on_commands() {
+  std::lock_guard<std::mutex> lock(mu_);
+  last_activity_s_ = wall_seconds();
+  for (auto& c : command_reader_.take()) {
+    auto why = check_header(c.header, options_.run_id, 0, step_);
+    if (!why) why = check_command_content(c, scenario_.robot);
+    if (!why && commands_.count(c.header.writer_id)) why = "duplicate command for step " + std::to_string(step_);
+    if (why) {
+      ++rejected_;  // the orchestrator logs every rejection as an event
+      spdlog::debug("plant: command from {} rejected: {}", c.header.writer_id, *why);
+      continue;
+    }
+    commands_[c.header.writer_id] = std::move(c);
+  }
+  try_advance();
+}
+
+void PlantNode::try_advance() {
+  if (!grant_ || stop_) return;
+  std::map<std::string, std::vector<double>> torques = last_applied_;
+  for (const auto& source : grant_->sources) {
+    auto& target = torques[source.channel];
+    switch (source.kind) {
+      case wire::SourceKind::Controller: {
+        auto it = commands_.find(source.controller);
+        if (it == commands_.end()) return;  // still waiting for this command
+        const auto* values = command_values(it->second, source.channel);
+        if (!values) return;  // the grant names a controller that does not drive this channel
+        target = *values;
+        break;
+      }
+      case wire::SourceKind::Hold:
+        break;  // keep last_applied_
+      case wire::SourceKind::Zero:
+        std::fill(target.begin(), target.end(), 0.0);
+        break;
+    }
+  }
+  model_.set_torques(torques["joints"], torques["wheels"]);
+  last_applied_ = std::move(torques);
+  model_.advance_to(step_time_s(step_ + 1, scenario_.dt_s));
+  phase_ = grant_->next_phase;
+  assignment_ = grant_->next_assignment;
+  grant_.reset();
+  commands_.clear();
+  ++step_;  // before publishing: a fast answer must find the plant at the new step
+  publish_state();
+}
+
+void PlantNode::publish_state() {
+  wire::StateMsg msg;
+  msg.header = wire::Header{options_.run_id, 0, step_, step_time_ns(step_, scenario_.dt_s), kPlantId};
+  msg.phase = phase_;
+  msg.assignment = assignment_;
+  msg.plant = model_.snapshot();
+  state_writer_.write(msg);
+}
+
+void PlantNode::announce_if_changed() {
+  wire::AnnouncementMsg a;
+  a.participant_id = kPlantId;
+  a.run_id = options_.run_id;
+  a.role = "plant";
+  a.channels = known_channels();
+  a.state_readers = state_writer_.matched_reader_ids();
+  std::sort(a.state_readers.begin(), a.state_readers.end());
+  const auto grant_writers = grant_reader_.matched_writer_ids();
+  a.ready = std::count(grant_writers.begin(), grant_writers.end(), kOrchestratorId) > 0;
+  a.pid = static_cast<int32_t>(getpid());
+  a.host = hostname();
+  if (last_announcement_ && last_announcement_->ready == a.ready && last_announcement_->state_readers == a.state_readers)
+    return;
+  announce_writer_.write(a);
+  last_announcement_ = a;
+}
+
+int PlantNode::run() {
+  const double started = wall_seconds();
+  // An orchestrator that falls silent this long has died: never hang forever.
+  const double silent_limit_s = std::max(10.0, 20 * scenario_.runtime.step_timeout_s);
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    last_activity_s_ = started;
+  }
+  while (!g_stop_requested) {
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      if (stop_) return 0;
+      announce_if_changed();
+      const double now = wall_seconds();
+      if (!options_.debug) {
+        if (step_ < 0 && now - started > scenario_.runtime.start_timeout_s + silent_limit_s) {
+          spdlog::error("plant: no start grant from the orchestrator after {:.0f} s; exiting", now - started);
+          return 1;
+        }
+        if (step_ >= 0 && now - last_activity_s_ > silent_limit_s) {
+          spdlog::error("plant: nothing from the orchestrator or controllers for {:.0f} s at step {}; exiting",
+                        now - last_activity_s_, step_);
+          return 1;
+        }
+      }
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  return 0;
+}
+
+}  // namespace ffsr

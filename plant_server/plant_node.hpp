@@ -1,0 +1,58 @@
+// The plant server's side of the lockstep protocol: waits for the grant and the
+// commands the grant names, applies them over one step, publishes the next state.
+#pragma once
+
+#include <map>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <string>
+
+#include "ffsr/protocol.hpp"
+#include "ffsr/wire.hpp"
+#include "plant_model.hpp"
+
+namespace ffsr {
+
+struct PlantNodeOptions {
+  std::string run_id;
+  bool debug = false;  // no wall-clock timeouts
+};
+
+class PlantNode {
+ public:
+  PlantNode(const Scenario& scenario, const PlantNodeOptions& options);
+  /// Serves until the orchestrator's stop grant (0), a stop signal (0), or a silent
+  /// orchestrator (1).
+  int run();
+
+ private:
+  void on_grants();
+  void on_commands();
+  void try_advance();  // mu_ held
+  void publish_state();
+  void announce_if_changed();
+
+  const Scenario& scenario_;
+  PlantNodeOptions options_;
+  std::mutex mu_;
+  PlantModel model_;
+  wire::Domain domain_;
+  wire::Writer<wire::StateMsg> state_writer_;
+  wire::Writer<wire::AnnouncementMsg> announce_writer_;
+  wire::Reader<wire::GrantMsg> grant_reader_;
+  wire::Reader<wire::CommandMsg> command_reader_;
+
+  int64_t step_ = -1;  // -1: not started
+  std::optional<wire::GrantMsg> grant_;
+  std::map<std::string, wire::CommandMsg> commands_;  // for step_, by controller id
+  std::map<std::string, std::vector<double>> last_applied_;
+  std::string phase_;
+  wire::Assignment assignment_;
+  bool stop_ = false;
+  double last_activity_s_ = 0;
+  long rejected_ = 0;
+  std::optional<wire::AnnouncementMsg> last_announcement_;
+};
+
+}  // namespace ffsr

@@ -1,0 +1,647 @@
+// Scenario loading: the default file loads to the expected values, and every kind of bad
+// input is rejected with a one-line "FILE: KEY: expected WHAT, got GOT" naming the key.
+#include "ffsr/scenario.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <fstream>
+#include <sstream>
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+using ffsr::Scenario;
+using ffsr::ScenarioError;
+using nlohmann::json;
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+constexpr double kDeg = kPi / 180.0;
+const char* const kDefault = "configs/default.json";
+const char* const kFile = "bad.json";
+
+json default_json() {
+  std::ifstream in(kDefault);
+  if (!in) throw std::runtime_error("cannot open configs/default.json (run from the project root)");
+  return json::parse(in);
+}
+
+/// The error message for `text`, or "" if it loads.
+std::string error_of_text(const std::string& text) {
+  try {
+    ffsr::parse_scenario(text, kFile);
+  } catch (const ScenarioError& e) {
+    return e.what();
+  }
+  return "";
+}
+std::string error_of(const json& j) { return error_of_text(j.dump()); }
+
+/// The message names the file, then exactly `key`, then "expected ...", on one line.
+::testing::AssertionResult RejectedAt(const std::string& message, const std::string& key) {
+  if (message.empty()) return ::testing::AssertionFailure() << "accepted, expected an error at " << key;
+  const std::string prefix = std::string(kFile) + ": " + key + ": expected ";
+  if (message.rfind(prefix, 0) != 0)
+    return ::testing::AssertionFailure() << "message \"" << message << "\" does not start with \"" << prefix << "\"";
+  if (message.find('\n') != std::string::npos)
+    return ::testing::AssertionFailure() << "message spans lines: " << message;
+  if (message.find(", got ") == std::string::npos && message.find(", missing") == std::string::npos)
+    return ::testing::AssertionFailure() << "message has neither \", got \" nor \", missing\": " << message;
+  return ::testing::AssertionSuccess();
+}
+
+bool contains(const std::string& s, const std::string& part) { return s.find(part) != std::string::npos; }
+
+}  // namespace
+
+// ---------------------------------------------------------------------------------------
+// The default file
+
+TEST(ScenarioDefault, LoadsWithExpectedValues) {
+  const Scenario s = ffsr::load_scenario(kDefault);
+  EXPECT_EQ(s.file, kDefault);
+  EXPECT_EQ(s.name, "default");
+  EXPECT_DOUBLE_EQ(s.dt_s, 0.01);
+  EXPECT_DOUBLE_EQ(s.max_time_s, 60);
+
+  EXPECT_DOUBLE_EQ(s.robot.base.mass_kg, 100);
+  EXPECT_EQ(s.robot.base.inertia_kgm2, (ffsr::Vec3{30, 30, 30}));
+  EXPECT_EQ(s.robot.base.joint1_from_com_m, (ffsr::Vec3{0, -0.75, 0}));
+
+  ASSERT_EQ(s.robot.wheels.size(), 3u);
+  for (std::size_t i = 0; i < 3; ++i) {
+    const auto& w = s.robot.wheels[i];
+    for (std::size_t k = 0; k < 3; ++k) EXPECT_EQ(w.axis[k], i == k ? 1.0 : 0.0) << "wheel " << i;
+    EXPECT_DOUBLE_EQ(w.mass_kg, 5);
+    EXPECT_DOUBLE_EQ(w.spin_inertia_kgm2, 0.3);
+    EXPECT_DOUBLE_EQ(w.transverse_inertia_kgm2, 0.3);
+    EXPECT_DOUBLE_EQ(w.torque_limit_Nm, 5);
+    EXPECT_DOUBLE_EQ(w.speed_limit_rad_s, 600);
+  }
+
+  ASSERT_EQ(s.robot.links.size(), 3u);
+  EXPECT_EQ(s.robot.links[0].name, "link1");
+  EXPECT_EQ(s.robot.links[0].joint_axis, (ffsr::Vec3{0, 1, 0}));
+  EXPECT_EQ(s.robot.links[0].com_from_joint_m, (ffsr::Vec3{0, -0.25, 0}));
+  EXPECT_EQ(s.robot.links[0].distal_from_com_m, (ffsr::Vec3{0, -0.25, 0}));
+  EXPECT_DOUBLE_EQ(s.robot.links[0].mass_kg, 8);
+  EXPECT_EQ(s.robot.links[0].inertia_kgm2, (ffsr::Vec3{0.2, 0.0064, 0.2}));
+  for (std::size_t i = 1; i < 3; ++i) {
+    const auto& l = s.robot.links[i];
+    EXPECT_EQ(l.name, "link" + std::to_string(i + 1));
+    EXPECT_EQ(l.joint_axis, (ffsr::Vec3{0, 0, 1}));
+    EXPECT_EQ(l.com_from_joint_m, (ffsr::Vec3{-0.5, 0, 0}));
+    EXPECT_EQ(l.distal_from_com_m, (ffsr::Vec3{-0.5, 0, 0}));
+    EXPECT_DOUBLE_EQ(l.mass_kg, 10);
+    EXPECT_EQ(l.inertia_kgm2, (ffsr::Vec3{0.008, 0.8, 0.8}));
+  }
+  for (const auto& l : s.robot.links) EXPECT_DOUBLE_EQ(l.torque_limit_Nm, 10);
+
+  ASSERT_EQ(s.initial.joint_angles_rad.size(), 3u);
+  EXPECT_NEAR(s.initial.joint_angles_rad[0], 5 * kDeg, 1e-15);
+  EXPECT_NEAR(s.initial.joint_angles_rad[1], 5 * kDeg, 1e-15);
+  EXPECT_NEAR(s.initial.joint_angles_rad[2], -10 * kDeg, 1e-15);
+  EXPECT_EQ(s.initial.joint_rates_rad_s, (std::vector<double>{0, 0, 0}));
+  EXPECT_EQ(s.initial.base_attitude_rad, (ffsr::Vec3{0, 0, 0}));
+  EXPECT_EQ(s.initial.euler_sequence, "XYZ");
+  EXPECT_EQ(s.initial.wheel_speeds_rad_s, (std::vector<double>{0, 0, 0}));
+  EXPECT_TRUE(s.initial.zero_total_momentum);
+
+  EXPECT_EQ(s.plant.integrator, ffsr::IntegratorKind::RungeKuttaMerson);
+  EXPECT_DOUBLE_EQ(s.plant.accuracy, 1e-9);
+  EXPECT_DOUBLE_EQ(s.plant.fixed_step_s, 0);
+
+  ASSERT_EQ(s.controllers.size(), 2u);
+  const ffsr::ControllerSpec* att = s.find_controller("attitude_pd");
+  const ffsr::ControllerSpec* jpd = s.find_controller("joint_pd");
+  ASSERT_NE(att, nullptr);
+  ASSERT_NE(jpd, nullptr);
+  EXPECT_EQ(s.find_controller("nope"), nullptr);
+  EXPECT_EQ(att->type, "attitude_pd");
+  EXPECT_EQ(att->params.at("kp"), (std::vector<double>{60, 60, 60}));
+  EXPECT_EQ(att->params.at("kd"), (std::vector<double>{120, 120, 120}));
+  EXPECT_EQ(att->params.at("goal_rad"), (std::vector<double>{0, 0, 0}));
+  EXPECT_EQ(att->params.count("goal_deg"), 0u);
+  EXPECT_EQ(jpd->type, "joint_pd");
+  EXPECT_EQ(jpd->params.at("kp"), (std::vector<double>{20, 20, 20}));
+  EXPECT_EQ(jpd->params.at("kd"), (std::vector<double>{15, 15, 15}));
+  const auto& goal = jpd->params.at("goal_rad");
+  ASSERT_EQ(goal.size(), 3u);
+  EXPECT_NEAR(goal[0], 20 * kDeg, 1e-15);
+  EXPECT_NEAR(goal[1], -30 * kDeg, 1e-15);
+  EXPECT_NEAR(goal[2], 40 * kDeg, 1e-15);
+
+  ASSERT_EQ(s.channels.size(), 2u);
+  EXPECT_EQ(s.channels.at("wheels").name, "wheels");
+  EXPECT_EQ(s.channels.at("wheels").fault_policy, ffsr::FaultPolicy::Abort);
+  EXPECT_EQ(s.channels.at("joints").fault_policy, ffsr::FaultPolicy::Abort);
+
+  ASSERT_EQ(s.phases.size(), 2u);
+  const ffsr::PhaseSpec* reach = s.find_phase("reach");
+  const ffsr::PhaseSpec* hold = s.find_phase("hold");
+  ASSERT_EQ(reach, &s.phases[0]);
+  ASSERT_EQ(hold, &s.phases[1]);
+  EXPECT_EQ(s.find_phase("end"), nullptr);
+  EXPECT_EQ(reach->assign.at("wheels"), "attitude_pd");
+  EXPECT_EQ(reach->assign.at("joints"), "joint_pd");
+  EXPECT_TRUE(reach->shadow.empty());
+  ASSERT_EQ(reach->exits.size(), 2u);
+  EXPECT_EQ(reach->exits[0].to, "hold");
+  EXPECT_FALSE(reach->exits[0].after_s.has_value());
+  EXPECT_EQ(reach->exits[0].for_steps, 20);
+  ASSERT_EQ(reach->exits[0].when.size(), 2u);
+  EXPECT_EQ(reach->exits[0].when[0].signal, ffsr::Condition::Signal::EeDistance);
+  EXPECT_TRUE(reach->exits[0].when[0].below);
+  EXPECT_DOUBLE_EQ(reach->exits[0].when[0].bound, 0.002);
+  EXPECT_EQ(reach->exits[0].when[1].signal, ffsr::Condition::Signal::EeSpeed);
+  EXPECT_DOUBLE_EQ(reach->exits[0].when[1].bound, 0.001);
+  EXPECT_EQ(reach->exits[1].to, "end");
+  ASSERT_TRUE(reach->exits[1].after_s.has_value());
+  EXPECT_DOUBLE_EQ(*reach->exits[1].after_s, 30);
+  EXPECT_EQ(reach->exits[1].for_steps, 1);
+  EXPECT_EQ(hold->assign, reach->assign);
+  ASSERT_EQ(hold->exits.size(), 1u);
+  EXPECT_EQ(hold->exits[0].to, "end");
+  EXPECT_DOUBLE_EQ(*hold->exits[0].after_s, 2);
+
+  EXPECT_TRUE(s.schedule.empty());
+  EXPECT_DOUBLE_EQ(s.runtime.step_timeout_s, 0.5);
+  EXPECT_DOUBLE_EQ(s.runtime.start_timeout_s, 30);
+  EXPECT_EQ(s.runtime.domain_id, 0);
+
+  EXPECT_EQ(ffsr::channel_width(s.robot, "wheels"), 3);
+  EXPECT_EQ(ffsr::channel_width(s.robot, "joints"), 3);
+  EXPECT_EQ(ffsr::channel_width(s.robot, "thrusters"), -1);
+  EXPECT_EQ(ffsr::known_channels(), (std::vector<std::string>{"joints", "wheels"}));
+  EXPECT_NO_THROW(ffsr::check_controller_types(s, {"attitude_pd", "joint_pd"}));
+}
+
+TEST(ScenarioDefault, OptionalBlocksTakeDefaults) {
+  json j = default_json();
+  for (const char* k : {"max_time_s", "initial_state", "plant", "channels", "runtime"}) j.erase(k);
+  j["robot"]["links"][0].erase("torque_limit_Nm");
+  j["robot"]["links"][1].erase("name");
+  const Scenario s = ffsr::parse_scenario(j.dump(), kFile);
+  EXPECT_DOUBLE_EQ(s.max_time_s, 60);
+  EXPECT_EQ(s.initial.joint_angles_rad, (std::vector<double>{0, 0, 0}));
+  EXPECT_EQ(s.initial.joint_rates_rad_s, (std::vector<double>{0, 0, 0}));
+  EXPECT_EQ(s.initial.wheel_speeds_rad_s, (std::vector<double>{0, 0, 0}));
+  EXPECT_TRUE(s.initial.zero_total_momentum);
+  EXPECT_EQ(s.plant.integrator, ffsr::IntegratorKind::RungeKuttaMerson);
+  EXPECT_DOUBLE_EQ(s.plant.accuracy, 1e-9);
+  EXPECT_EQ(s.channels.size(), 2u);
+  EXPECT_EQ(s.channels.at("joints").fault_policy, ffsr::FaultPolicy::Abort);
+  EXPECT_DOUBLE_EQ(s.runtime.step_timeout_s, 0.5);
+  EXPECT_DOUBLE_EQ(s.robot.links[0].torque_limit_Nm, 0);
+  EXPECT_EQ(s.robot.links[1].name, "link2");
+}
+
+TEST(ScenarioDefault, AxesAreNormalised) {
+  json j = default_json();
+  j["robot"]["wheels"][0]["axis"] = {3, 0, 4};
+  j["robot"]["links"][1]["joint_axis"] = {0, 0, 7};
+  const Scenario s = ffsr::parse_scenario(j.dump(), kFile);
+  EXPECT_NEAR(s.robot.wheels[0].axis[0], 0.6, 1e-15);
+  EXPECT_NEAR(s.robot.wheels[0].axis[1], 0.0, 1e-15);
+  EXPECT_NEAR(s.robot.wheels[0].axis[2], 0.8, 1e-15);
+  EXPECT_EQ(s.robot.links[1].joint_axis, (ffsr::Vec3{0, 0, 1}));
+}
+
+TEST(ScenarioDefault, RadianKeysAndDegreeParams) {
+  json j = default_json();
+  auto& init = j["initial_state"];
+  init.erase("joint_angles_deg");
+  init["joint_angles_rad"] = {0.1, 0.2, 0.3};
+  init.erase("base_attitude_deg");
+  init["base_attitude_rad"] = {0.01, 0.02, 0.03};
+  init["euler_sequence"] = "ZYX";
+  init["zero_total_momentum"] = false;
+  init["base_angular_velocity_deg_s"] = {90, 0, -180};
+  init["base_linear_velocity_m_s"] = {0.1, 0, 0};
+  j["controllers"][0]["params"]["rate_limit_deg_s"] = 45;
+  j["controllers"][0]["params"]["mode"] = "quaternion";
+  j["controllers"][0]["params"]["gain"] = 2.5;
+  const Scenario s = ffsr::parse_scenario(j.dump(), kFile);
+  EXPECT_EQ(s.initial.joint_angles_rad, (std::vector<double>{0.1, 0.2, 0.3}));
+  EXPECT_EQ(s.initial.base_attitude_rad, (ffsr::Vec3{0.01, 0.02, 0.03}));
+  EXPECT_EQ(s.initial.euler_sequence, "ZYX");
+  EXPECT_FALSE(s.initial.zero_total_momentum);
+  EXPECT_NEAR(s.initial.base_angular_velocity_rad_s[0], kPi / 2, 1e-15);
+  EXPECT_NEAR(s.initial.base_angular_velocity_rad_s[2], -kPi, 1e-15);
+  EXPECT_EQ(s.initial.base_linear_velocity_m_s, (ffsr::Vec3{0.1, 0, 0}));
+  const auto& c = s.controllers[0];
+  ASSERT_EQ(c.params.count("rate_limit_rad_s"), 1u);
+  EXPECT_NEAR(c.params.at("rate_limit_rad_s").at(0), kPi / 4, 1e-15);
+  EXPECT_EQ(c.params.count("rate_limit_deg_s"), 0u);
+  EXPECT_EQ(c.params.at("gain"), (std::vector<double>{2.5}));
+  EXPECT_EQ(c.string_params.at("mode"), "quaternion");
+}
+
+TEST(ScenarioDefault, ChannelsShadowsAndSchedule) {
+  json j = default_json();
+  j["controllers"].push_back({{"id", "joint_pd_b"}, {"type", "joint_pd"}});
+  j["channels"]["joints"] = {{"fault_policy", "failover"}, {"standby", "joint_pd_b"}};
+  j["channels"]["wheels"] = {{"fault_policy", "hold"}};
+  j["phases"][0]["shadow"] = {{"joints", json::array({"joint_pd_b"})}};
+  j["schedule"] = json::array({{{"step", 300}, {"channel", "joints"}, {"controller", "joint_pd_b"}}});
+  j["runtime"]["domain_id"] = 230;
+  j["plant"]["integrator"] = "Verlet";
+  j["plant"]["fixed_step_s"] = 0.001;
+  const Scenario s = ffsr::parse_scenario(j.dump(), kFile);
+  EXPECT_EQ(s.channels.at("joints").fault_policy, ffsr::FaultPolicy::Failover);
+  EXPECT_EQ(s.channels.at("joints").standby, "joint_pd_b");
+  EXPECT_EQ(s.channels.at("wheels").fault_policy, ffsr::FaultPolicy::Hold);
+  EXPECT_EQ(s.phases[0].shadow.at("joints"), (std::vector<std::string>{"joint_pd_b"}));
+  ASSERT_EQ(s.schedule.size(), 1u);
+  EXPECT_EQ(s.schedule[0].step, 300);
+  EXPECT_EQ(s.schedule[0].channel, "joints");
+  EXPECT_EQ(s.schedule[0].controller, "joint_pd_b");
+  EXPECT_EQ(s.runtime.domain_id, 230);
+  EXPECT_EQ(s.plant.integrator, ffsr::IntegratorKind::Verlet);
+  EXPECT_DOUBLE_EQ(s.plant.fixed_step_s, 0.001);
+}
+
+// ---------------------------------------------------------------------------------------
+// Files and syntax
+
+TEST(ScenarioFile, MissingFile) {
+  const std::string path = "configs/does_not_exist.json";
+  try {
+    ffsr::load_scenario(path);
+    FAIL() << "loaded a missing file";
+  } catch (const ScenarioError& e) {
+    EXPECT_EQ(std::string(e.what()), path + ": (file): expected a readable file, got No such file or directory");
+  }
+}
+
+TEST(ScenarioFile, InvalidJson) {
+  const std::string m = error_of_text("{\n  \"name\": \"x\",\n  \"dt_s\": ,\n}");
+  EXPECT_TRUE(RejectedAt(m, "(json)")) << m;
+  EXPECT_TRUE(contains(m, "expected valid JSON, got parse error at line 3, column")) << m;
+}
+
+TEST(ScenarioFile, DuplicateKey) {
+  std::string text = default_json().dump();
+  const std::string from = "\"mass_kg\":100";
+  const auto at = text.find(from);
+  ASSERT_NE(at, std::string::npos);
+  text.replace(at, from.size(), "\"mass_kg\":100,\"mass_kg\":50");
+  const std::string m = error_of_text(text);
+  EXPECT_TRUE(RejectedAt(m, "robot.base.mass_kg")) << m;
+}
+
+TEST(ScenarioFile, HugeNumberIsNotFinite) {
+  json j = default_json();
+  j["robot"]["base"]["mass_kg"] = 12345.5;
+  std::string text = j.dump();
+  const auto at = text.find("12345.5");
+  ASSERT_NE(at, std::string::npos);
+  text.replace(at, 7, "1e400");
+  const std::string m = error_of_text(text);
+  EXPECT_TRUE(RejectedAt(m, "robot.base.mass_kg")) << m;
+  EXPECT_TRUE(contains(m, "finite")) << m;
+
+  // Also inside an array: the index is the one being read.
+  j = default_json();
+  j["robot"]["base"]["inertia_kgm2"] = {30, 12345.5, 30};
+  text = j.dump();
+  text.replace(text.find("12345.5"), 7, "-1e400");
+  const std::string m2 = error_of_text(text);
+  EXPECT_TRUE(RejectedAt(m2, "robot.base.inertia_kgm2[1]")) << m2;
+}
+
+TEST(ScenarioFile, RootNotAnObject) {
+  const std::string m = error_of_text("[1, 2]");
+  EXPECT_TRUE(RejectedAt(m, "(root)")) << m;
+}
+
+// ---------------------------------------------------------------------------------------
+// Values
+
+TEST(ScenarioBad, MissingKey) {
+  json j = default_json();
+  j["robot"]["base"].erase("mass_kg");
+  const std::string m = error_of(j);
+  EXPECT_EQ(m, std::string(kFile) + ": robot.base: expected key \"mass_kg\", missing");
+
+  j = default_json();
+  j.erase("dt_s");
+  EXPECT_TRUE(RejectedAt(error_of(j), "(root)")) << error_of(j);
+}
+
+TEST(ScenarioBad, WrongType) {
+  json j = default_json();
+  j["robot"]["base"]["mass_kg"] = "heavy";
+  EXPECT_EQ(error_of(j), std::string(kFile) + ": robot.base.mass_kg: expected a number, got \"heavy\"");
+
+  j = default_json();
+  j["robot"]["links"][1]["mass_kg"] = true;
+  EXPECT_TRUE(RejectedAt(error_of(j), "robot.links[1].mass_kg")) << error_of(j);
+}
+
+TEST(ScenarioBad, NegativeMass) {
+  json j = default_json();
+  j["robot"]["base"]["mass_kg"] = -3;
+  EXPECT_EQ(error_of(j), std::string(kFile) + ": robot.base.mass_kg: expected a positive number, got -3");
+
+  j = default_json();
+  j["robot"]["wheels"][2]["mass_kg"] = -1;
+  EXPECT_TRUE(RejectedAt(error_of(j), "robot.wheels[2].mass_kg")) << error_of(j);
+
+  j = default_json();
+  j["robot"]["wheels"][2]["mass_kg"] = 0;  // a massless wheel is allowed
+  EXPECT_EQ(error_of(j), "");
+}
+
+TEST(ScenarioBad, ZeroInertia) {
+  json j = default_json();
+  j["robot"]["links"][1]["inertia_kgm2"] = {0.008, 0, 0.8};
+  const std::string m = error_of(j);
+  EXPECT_TRUE(RejectedAt(m, "robot.links[1].inertia_kgm2[1]")) << m;
+  EXPECT_TRUE(contains(m, "expected a positive number, got 0")) << m;
+
+  j = default_json();
+  j["robot"]["wheels"][0]["spin_inertia_kgm2"] = 0;
+  EXPECT_TRUE(RejectedAt(error_of(j), "robot.wheels[0].spin_inertia_kgm2")) << error_of(j);
+}
+
+TEST(ScenarioBad, WrongVectorSize) {
+  json j = default_json();
+  j["robot"]["base"]["inertia_kgm2"] = {30, 30};
+  const std::string m = error_of(j);
+  EXPECT_EQ(m, std::string(kFile) + ": robot.base.inertia_kgm2: expected an array of 3 numbers, got [30,30]");
+
+  j = default_json();
+  j["initial_state"]["joint_angles_deg"] = {5, 5};
+  EXPECT_TRUE(RejectedAt(error_of(j), "initial_state.joint_angles_deg")) << error_of(j);
+
+  j = default_json();
+  j["initial_state"]["wheel_speeds_rad_s"] = {0, 0, 0, 0};
+  EXPECT_TRUE(RejectedAt(error_of(j), "initial_state.wheel_speeds_rad_s")) << error_of(j);
+}
+
+TEST(ScenarioBad, ZeroAxis) {
+  json j = default_json();
+  j["robot"]["links"][2]["joint_axis"] = {0, 0, 0};
+  EXPECT_TRUE(RejectedAt(error_of(j), "robot.links[2].joint_axis")) << error_of(j);
+}
+
+TEST(ScenarioBad, UnknownKey) {
+  json j = default_json();
+  j["robot"]["base"]["mas_kg"] = 100;
+  EXPECT_EQ(error_of(j), std::string(kFile) +
+                             ": robot.base.mas_kg: expected one of mass_kg, inertia_kgm2, joint1_from_com_m, got an "
+                             "unknown key");
+
+  j = default_json();
+  j["_comment"] = "not allowed";
+  EXPECT_TRUE(RejectedAt(error_of(j), "_comment")) << error_of(j);
+
+  j = default_json();
+  j["phases"][0]["exits"][1]["afterr_s"] = 3;
+  EXPECT_TRUE(RejectedAt(error_of(j), "phases[0].exits[1].afterr_s")) << error_of(j);
+}
+
+TEST(ScenarioBad, UnknownChannelInAssign) {
+  json j = default_json();
+  j["phases"][1]["assign"]["thrusters"] = "joint_pd";
+  const std::string m = error_of(j);
+  EXPECT_TRUE(RejectedAt(m, "phases[1].assign.thrusters")) << m;
+  EXPECT_TRUE(contains(m, "got an unknown key")) << m;
+}
+
+TEST(ScenarioBad, UnknownChannelInChannels) {
+  json j = default_json();
+  j["channels"]["thrusters"] = {{"fault_policy", "abort"}};
+  const std::string m = error_of(j);
+  EXPECT_EQ(m, std::string(kFile) + ": channels.thrusters: expected one of joints, wheels, got an unknown key");
+}
+
+TEST(ScenarioBad, UnknownChannelInSchedule) {
+  json j = default_json();
+  j["schedule"] = json::array({{{"step", 1}, {"channel", "thrusters"}, {"controller", "joint_pd"}}});
+  EXPECT_TRUE(RejectedAt(error_of(j), "schedule[0].channel")) << error_of(j);
+}
+
+TEST(ScenarioBad, MissingChannelAssignment) {
+  json j = default_json();
+  j["phases"][0]["assign"].erase("joints");
+  EXPECT_EQ(error_of(j), std::string(kFile) + ": phases[0].assign: expected a controller for channel \"joints\", missing");
+}
+
+TEST(ScenarioBad, UnknownControllerInAssign) {
+  json j = default_json();
+  j["phases"][1]["assign"]["wheels"] = "nope";
+  const std::string m = error_of(j);
+  EXPECT_TRUE(RejectedAt(m, "phases[1].assign.wheels")) << m;
+  EXPECT_TRUE(contains(m, "got \"nope\"")) << m;
+}
+
+TEST(ScenarioBad, UnknownControllerInShadow) {
+  json j = default_json();
+  j["phases"][0]["shadow"] = {{"joints", json::array({"nope"})}};
+  EXPECT_TRUE(RejectedAt(error_of(j), "phases[0].shadow.joints[0]")) << error_of(j);
+}
+
+TEST(ScenarioBad, ShadowIsTheActiveController) {
+  json j = default_json();
+  j["phases"][0]["shadow"] = {{"joints", json::array({"joint_pd"})}};
+  EXPECT_TRUE(RejectedAt(error_of(j), "phases[0].shadow.joints[0]")) << error_of(j);
+}
+
+TEST(ScenarioBad, UnknownControllerInSchedule) {
+  json j = default_json();
+  j["schedule"] = json::array({{{"step", 300}, {"channel", "joints"}, {"controller", "nope"}}});
+  EXPECT_TRUE(RejectedAt(error_of(j), "schedule[0].controller")) << error_of(j);
+
+  j["schedule"] = json::array({{{"step", -1}, {"channel", "joints"}, {"controller", "joint_pd"}}});
+  EXPECT_TRUE(RejectedAt(error_of(j), "schedule[0].step")) << error_of(j);
+}
+
+TEST(ScenarioBad, UnknownControllerInStandby) {
+  json j = default_json();
+  j["channels"]["joints"] = {{"fault_policy", "failover"}, {"standby", "nope"}};
+  EXPECT_TRUE(RejectedAt(error_of(j), "channels.joints.standby")) << error_of(j);
+}
+
+TEST(ScenarioBad, StandbyWithoutFailover) {
+  json j = default_json();
+  j["channels"]["joints"] = {{"fault_policy", "hold"}, {"standby", "joint_pd"}};
+  EXPECT_TRUE(RejectedAt(error_of(j), "channels.joints.standby")) << error_of(j);
+}
+
+TEST(ScenarioBad, FailoverWithoutStandby) {
+  json j = default_json();
+  j["channels"]["joints"] = {{"fault_policy", "failover"}};
+  const std::string m = error_of(j);
+  EXPECT_TRUE(RejectedAt(m, "channels.joints")) << m;
+  EXPECT_TRUE(contains(m, "\"standby\"")) << m;
+}
+
+TEST(ScenarioBad, UnknownFaultPolicy) {
+  json j = default_json();
+  j["channels"]["wheels"]["fault_policy"] = "panic";
+  EXPECT_TRUE(RejectedAt(error_of(j), "channels.wheels.fault_policy")) << error_of(j);
+}
+
+TEST(ScenarioBad, DuplicateControllerId) {
+  json j = default_json();
+  j["controllers"][1]["id"] = "attitude_pd";
+  const std::string m = error_of(j);
+  EXPECT_TRUE(RejectedAt(m, "controllers[1].id")) << m;
+  EXPECT_TRUE(contains(m, "controllers[0]")) << m;
+}
+
+TEST(ScenarioBad, BadIdCharacters) {
+  json j = default_json();
+  j["controllers"][0]["id"] = "attitude-pd";
+  EXPECT_TRUE(RejectedAt(error_of(j), "controllers[0].id")) << error_of(j);
+
+  j = default_json();
+  j["phases"][1]["name"] = "hold on";
+  EXPECT_TRUE(RejectedAt(error_of(j), "phases[1].name")) << error_of(j);
+
+  j = default_json();
+  j["phases"][1]["name"] = "end";
+  EXPECT_TRUE(RejectedAt(error_of(j), "phases[1].name")) << error_of(j);
+}
+
+TEST(ScenarioBad, DuplicatePhaseName) {
+  json j = default_json();
+  j["phases"][1]["name"] = "reach";
+  EXPECT_TRUE(RejectedAt(error_of(j), "phases[1].name")) << error_of(j);
+}
+
+TEST(ScenarioBad, ExitToUnknownPhase) {
+  json j = default_json();
+  j["phases"][0]["exits"][1]["to"] = "nowhere";
+  const std::string m = error_of(j);
+  EXPECT_TRUE(RejectedAt(m, "phases[0].exits[1].to")) << m;
+  EXPECT_TRUE(contains(m, "got \"nowhere\"")) << m;
+}
+
+TEST(ScenarioBad, PhaseWithNoExits) {
+  json j = default_json();
+  j["phases"][1]["exits"] = json::array();
+  EXPECT_TRUE(RejectedAt(error_of(j), "phases[1].exits")) << error_of(j);
+
+  j["phases"][1].erase("exits");
+  EXPECT_EQ(error_of(j), std::string(kFile) + ": phases[1]: expected key \"exits\", missing");
+}
+
+TEST(ScenarioBad, ExitWithNeitherTimeNorCondition) {
+  json j = default_json();
+  j["phases"][1]["exits"][0] = {{"to", "end"}};
+  EXPECT_TRUE(RejectedAt(error_of(j), "phases[1].exits[0]")) << error_of(j);
+
+  j["phases"][1]["exits"][0] = {{"to", "end"}, {"when", json::array()}};
+  EXPECT_TRUE(RejectedAt(error_of(j), "phases[1].exits[0].when")) << error_of(j);
+
+  j["phases"][1]["exits"][0] = {{"to", "end"}, {"after_s", 0}};
+  EXPECT_TRUE(RejectedAt(error_of(j), "phases[1].exits[0].after_s")) << error_of(j);
+
+  j = default_json();
+  j["phases"][0]["exits"][0]["for_steps"] = 0;
+  EXPECT_TRUE(RejectedAt(error_of(j), "phases[0].exits[0].for_steps")) << error_of(j);
+  j["phases"][0]["exits"][0]["for_steps"] = 2.5;
+  EXPECT_TRUE(RejectedAt(error_of(j), "phases[0].exits[0].for_steps")) << error_of(j);
+}
+
+TEST(ScenarioBad, PhaseGraphWithNoWayOut) {
+  json j = default_json();
+  // reach -> hold (conditions), hold -> reach: a cycle with no "end".
+  j["phases"][0]["exits"].erase(1);
+  j["phases"][1]["exits"][0]["to"] = "reach";
+  const std::string m = error_of(j);
+  EXPECT_EQ(m, std::string(kFile) +
+                   ": phases: expected a way from phase \"reach\" to \"end\", got a phase graph with no way out");
+
+  // Only "hold" is stuck: it loops on itself, reach still has its own way out.
+  j = default_json();
+  j["phases"][1]["exits"][0]["to"] = "hold";
+  EXPECT_EQ(error_of(j), std::string(kFile) +
+                             ": phases: expected a way from phase \"hold\" to \"end\", got a phase graph with no way out");
+}
+
+TEST(ScenarioBad, BothDegreesAndRadians) {
+  json j = default_json();
+  j["initial_state"]["joint_angles_rad"] = {0, 0, 0};
+  const std::string m = error_of(j);
+  EXPECT_TRUE(RejectedAt(m, "initial_state.joint_angles_rad")) << m;
+  EXPECT_TRUE(contains(m, "got both")) << m;
+
+  j = default_json();
+  j["controllers"][1]["params"]["goal_rad"] = {0, 0, 0};
+  EXPECT_TRUE(RejectedAt(error_of(j), "controllers[1].params.goal_rad")) << error_of(j);
+}
+
+TEST(ScenarioBad, NonZeroBaseVelocityWithZeroMomentum) {
+  json j = default_json();
+  j["initial_state"]["base_linear_velocity_m_s"] = {0, 0.1, 0};
+  EXPECT_TRUE(RejectedAt(error_of(j), "initial_state.base_linear_velocity_m_s")) << error_of(j);
+}
+
+TEST(ScenarioBad, ConditionWithoutBelowOrAbove) {
+  json j = default_json();
+  j["phases"][0]["exits"][0]["when"][1].erase("below");
+  EXPECT_EQ(error_of(j),
+            std::string(kFile) + ": phases[0].exits[0].when[1]: expected key \"below\" or \"above\", missing");
+
+  j["phases"][0]["exits"][0]["when"][1]["below"] = 1;
+  j["phases"][0]["exits"][0]["when"][1]["above"] = 0;
+  EXPECT_TRUE(RejectedAt(error_of(j), "phases[0].exits[0].when[1]")) << error_of(j);
+}
+
+TEST(ScenarioBad, EeDistanceWithoutGoal) {
+  json j = default_json();
+  j["phases"][0]["exits"][0]["when"][0].erase("goal_m");
+  const std::string m = error_of(j);
+  EXPECT_TRUE(RejectedAt(m, "phases[0].exits[0].when[0]")) << m;
+  EXPECT_TRUE(contains(m, "goal_m")) << m;
+}
+
+TEST(ScenarioBad, UnknownSignal) {
+  json j = default_json();
+  j["phases"][0]["exits"][0]["when"][1]["signal"] = "ee_speed";
+  EXPECT_TRUE(RejectedAt(error_of(j), "phases[0].exits[0].when[1].signal")) << error_of(j);
+}
+
+TEST(ScenarioBad, UnknownIntegrator) {
+  json j = default_json();
+  j["plant"]["integrator"] = "RungeKutta4";
+  const std::string m = error_of(j);
+  EXPECT_TRUE(RejectedAt(m, "plant.integrator")) << m;
+  EXPECT_TRUE(contains(m, "RungeKuttaMerson")) << m;
+}
+
+TEST(ScenarioBad, RuntimeRanges) {
+  json j = default_json();
+  j["runtime"]["domain_id"] = 231;
+  EXPECT_TRUE(RejectedAt(error_of(j), "runtime.domain_id")) << error_of(j);
+  j = default_json();
+  j["runtime"]["step_timeout_s"] = 0;
+  EXPECT_TRUE(RejectedAt(error_of(j), "runtime.step_timeout_s")) << error_of(j);
+}
+
+TEST(ScenarioBad, ParamOfWrongType) {
+  json j = default_json();
+  j["controllers"][0]["params"]["kp"] = {60, "sixty", 60};
+  EXPECT_TRUE(RejectedAt(error_of(j), "controllers[0].params.kp[1]")) << error_of(j);
+  j["controllers"][0]["params"]["kp"] = {{"x", 1}};
+  EXPECT_TRUE(RejectedAt(error_of(j), "controllers[0].params.kp")) << error_of(j);
+}
+
+TEST(ScenarioBad, UnknownControllerType) {
+  json j = default_json();
+  j["controllers"][1]["type"] = "foo";
+  const Scenario s = ffsr::parse_scenario(j.dump(), kFile);  // any non-empty type loads
+  try {
+    ffsr::check_controller_types(s, {"attitude_pd", "joint_pd"});
+    FAIL() << "accepted type foo";
+  } catch (const ScenarioError& e) {
+    EXPECT_EQ(std::string(e.what()),
+              std::string(kFile) + ": controllers[1].type: expected one of attitude_pd, joint_pd, got \"foo\"");
+  }
+}
