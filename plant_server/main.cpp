@@ -20,16 +20,18 @@ int run_standalone(const ffsr::Scenario& scenario, long steps) {
   ffsr::PlantModel model(scenario);
   const size_t n = scenario.robot.links.size(), m = scenario.robot.wheels.size();
   std::vector<double> joints(n), wheels(m);
+  double snapshot_checksum = 0;
   const double t0 = ffsr::wall_seconds();
   for (long k = 0; k < steps; ++k) {
     for (size_t i = 0; i < n; ++i) joints[i] = 0.5 * std::sin(0.01 * k + i);
     for (size_t i = 0; i < m; ++i) wheels[i] = 0.2 * std::cos(0.013 * k + i);
     model.set_torques(joints, wheels);
     model.advance_to((k + 1) * scenario.dt_s);
+    snapshot_checksum += model.snapshot().kinetic_energy_J;  // the plant publishes one per step
   }
   const double wall = ffsr::wall_seconds() - t0;
-  std::printf("{\"steps\": %ld, \"wall_s\": %.6f, \"steps_per_s\": %.1f, \"us_per_step\": %.2f}\n", steps, wall,
-              steps / wall, 1e6 * wall / steps);
+  std::printf("{\"steps\": %ld, \"wall_s\": %.6f, \"steps_per_s\": %.1f, \"us_per_step\": %.2f, \"checksum\": %.17g}\n",
+              steps, wall, steps / wall, 1e6 * wall / steps, snapshot_checksum);
   return 0;
 }
 
