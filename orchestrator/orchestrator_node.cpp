@@ -153,7 +153,6 @@ void OrchestratorNode::handle_state(wire::StateMsg& state) {
     return;
   }
   const int64_t k = state.header.step;
-  recorder_.state(state);
   if (k > 0 && grant_) {  // what the plant applied over step k-1: the last revision it was sent
     for (const auto& src : grant_->sources) {
       const std::string who = src.kind == wire::SourceKind::Controller ? src.controller
@@ -186,20 +185,23 @@ void OrchestratorNode::handle_state(wire::StateMsg& state) {
   }
   next_phase_ = d.next;
   if (d.next == "end") {
-    finish("completed", "phase " + state.phase + " " + d.reason);
+    recorder_.state(last_state_);
+    finish("completed", "phase " + last_state_.phase + " " + d.reason);
     return;
   }
   if (step_time_s(k, scenario_.dt_s) >= scenario_.max_time_s - 0.5 * scenario_.dt_s) {
+    recorder_.state(last_state_);
     finish("completed", "max_time_s reached");
     return;
   }
-  if (run_to_ns_ && state.header.t_ns >= *run_to_ns_) {
+  if (run_to_ns_ && last_state_.header.t_ns >= *run_to_ns_) {
     run_to_ns_.reset();
     mode_ = Mode::Paused;
     log_event("pause", k, {{"reason", "run-to reached"}});
   }
+  maybe_grant();  // first: the grant is on the step's critical path, the recording is not
+  recorder_.state(last_state_);
   flush_commands();
-  maybe_grant();
 }
 
 void OrchestratorNode::maybe_grant() {
@@ -587,9 +589,9 @@ void OrchestratorNode::finish(const std::string& reason, const std::string& deta
   stop.header = wire::Header{options_.run_id, 0, last_state_step_, 0, kOrchestratorId};
   stop.stop = true;
   grant_writer_.write(stop);
-  // Whatever commands did arrive are kept, complete steps or not.
+  // Commands for steps the run never completed are kept too, marked as never applied.
   for (const auto& [k, sc] : steps_)
-    for (const auto& [id, cmd] : sc.received) recorder_.command(cmd, "unsettled", step_time_s(k, scenario_.dt_s));
+    for (const auto& [id, cmd] : sc.received) recorder_.command(cmd, "unapplied", step_time_s(k, scenario_.dt_s));
   steps_.clear();
   log_event("end", last_state_step_, {{"end_reason", reason}, {"detail", detail}});
   publish_status();

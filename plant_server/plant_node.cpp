@@ -61,6 +61,7 @@ void PlantNode::on_commands() {
   last_activity_s_ = wall_seconds();
   for (auto& c : command_reader_.take()) {
     auto why = check_header(c.header, options_.run_id, 0, step_);
+    if (!why && !scenario_.find_controller(c.header.writer_id)) why = "from a stranger (not a controller of this scenario)";
     if (!why) why = check_command_content(c, scenario_.robot);
     if (!why && commands_.count(c.header.writer_id)) why = "duplicate command for step " + std::to_string(step_);
     if (why) {

@@ -18,3 +18,7 @@ foreach(src ${FFSR_INTEGRATION_TESTS})
            WORKING_DIRECTORY ${CMAKE_SOURCE_DIR})
   set_tests_properties(integration.${name} PROPERTIES TIMEOUT 600 RUN_SERIAL TRUE)
 endforeach()
+
+# A misbehaving participant the integration tests use.
+add_executable(ffsr-rogue tools/ffsr_rogue.cpp)
+target_link_libraries(ffsr-rogue PRIVATE ffsr_wire)

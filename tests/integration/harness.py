@@ -1,0 +1,174 @@
+"""Shared helpers of the integration tests: real processes, real Cyclone DDS.
+
+Every test gets its own run ids (so its runs cannot see another's samples) and its own
+scratch folder. A test is a plain script: it exits non-zero with a message on failure.
+"""
+import argparse
+import csv
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+
+def parse_args():
+    p = argparse.ArgumentParser()
+    p.add_argument("--bin", default=os.path.join(ROOT, "build", "bin"))
+    args, _ = p.parse_known_args()
+    return args
+
+
+ARGS = parse_args()
+BIN = ARGS.bin
+ENV = dict(os.environ)
+ENV.setdefault("CYCLONEDDS_URI", "file://" + os.path.join(ROOT, "configs", "dds", "localhost.xml"))
+
+_failures = []
+_passes = []
+
+
+def scratch(name):
+    d = os.path.join(tempfile.gettempdir(), "ffsr-tests", name)
+    shutil.rmtree(d, ignore_errors=True)
+    os.makedirs(d)
+    return d
+
+
+def load_default():
+    with open(os.path.join(ROOT, "configs", "default.json")) as f:
+        return json.load(f)
+
+
+def write_scenario(folder, name, scenario):
+    path = os.path.join(folder, name + ".json")
+    with open(path, "w") as f:
+        json.dump(scenario, f, indent=1)
+    return path
+
+
+def run_id(tag):
+    return "t%s_%d_%d" % (tag, os.getpid(), int(time.time() * 1000) % 100000000)
+
+
+def ffsr(*args, timeout=120, check=False):
+    """Runs build/bin/ffsr to the end; returns CompletedProcess."""
+    p = subprocess.run([os.path.join(BIN, "ffsr")] + list(args), env=ENV, stdout=subprocess.PIPE,
+                       stderr=subprocess.PIPE, text=True, timeout=timeout)
+    if check and p.returncode != 0:
+        raise AssertionError("ffsr %s failed (%d):\n%s\n%s" % (" ".join(args), p.returncode, p.stdout, p.stderr))
+    return p
+
+
+def start_run(scenario_path, out, *extra, tag="run"):
+    """Starts `ffsr run` in the background; returns (Popen, run id)."""
+    rid = run_id(tag)
+    p = subprocess.Popen([os.path.join(BIN, "ffsr"), "run", scenario_path, "--out", out, "--run-id", rid, "--quiet"]
+                         + list(extra), env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    return p, rid
+
+
+def run(scenario_path, out, *extra, tag="run", timeout=180):
+    """Runs a scenario to the end with the launcher; returns (exit code, summary or None, output)."""
+    p, rid = start_run(scenario_path, out, *extra, tag=tag)
+    stdout, stderr = p.communicate(timeout=timeout)
+    return p.returncode, read_summary(out), stdout + stderr
+
+
+def read_summary(out):
+    path = os.path.join(out, "summary.json")
+    if not os.path.exists(path):
+        return None
+    with open(path) as f:
+        return json.load(f)
+
+
+def read_events(out):
+    path = os.path.join(out, "events.jsonl")
+    if not os.path.exists(path):
+        return []
+    events = []
+    with open(path) as f:
+        for line in f:
+            line = line.strip()
+            if line:
+                try:
+                    events.append(json.loads(line))
+                except ValueError:
+                    pass  # a line being written
+    return events
+
+
+def read_state(out):
+    """state.csv as (header names without units, list of rows as dicts of floats/strings)."""
+    with open(os.path.join(out, "state.csv")) as f:
+        rows = list(csv.reader(f))
+    names = [h.split(" {")[0] for h in rows[0]]
+    data = []
+    for r in rows[1:]:
+        d = {}
+        for n, v in zip(names, r):
+            try:
+                d[n] = float(v)
+            except ValueError:
+                d[n] = v
+        data.append(d)
+    return names, data
+
+
+def state_rows(out):
+    try:
+        with open(os.path.join(out, "state.csv")) as f:
+            return max(0, sum(1 for _ in f) - 1)
+    except FileNotFoundError:
+        return 0
+
+
+def pid_of(out, participant, timeout=30):
+    """The pid a participant announced (events.jsonl)."""
+    until = time.time() + timeout
+    while time.time() < until:
+        for e in read_events(out):
+            if e.get("kind") == "announce" and e.get("participant") == participant:
+                return e["pid"]
+        time.sleep(0.02)
+    raise AssertionError("%s never announced itself in %s" % (participant, out))
+
+
+def wait_rows(out, n, timeout=60):
+    until = time.time() + timeout
+    while time.time() < until:
+        if state_rows(out) >= n:
+            return
+        time.sleep(0.01)
+    raise AssertionError("state.csv of %s never reached %d rows" % (out, n))
+
+
+def check(condition, message, detail=None):
+    """Records one assertion; `detail` is printed only when it fails."""
+    if condition:
+        _passes.append(message)
+        print("  ok   " + message, flush=True)
+    else:
+        _failures.append(message)
+        print("  FAIL " + message, flush=True)
+        if detail:
+            print("       " + str(detail).replace("\n", "\n       "), flush=True)
+
+
+def done():
+    """Prints the closing line and exits with the right status."""
+    print("%d passed, %d failed" % (len(_passes), len(_failures)))
+    sys.exit(1 if _failures else 0)
+
+
+def kill_quietly(pid, sig=signal.SIGKILL):
+    try:
+        os.kill(pid, sig)
+    except ProcessLookupError:
+        pass
