@@ -399,16 +399,19 @@ void OrchestratorNode::tick(double now) {
   }
   if (mode_ == Mode::Ended) return;
   if (!options_.debug) {
-    for (auto& [k, sc] : steps_) {
+    for (const auto& [k, sc] : steps_) {
       if (!sc.have_state || now < sc.deadline_s || step_complete(sc)) continue;
-      for (const auto& id : participants_of(sc.assignment)) {
-        if (dead_.count(id) || sc.received.count(id)) continue;
-        std::ostringstream d;
-        d << "no command for step " << k << " within " << scenario_.runtime.step_timeout_s << " s";
-        fault(id, "timeout", k, d.str());
+      std::vector<std::string> missing;
+      for (const auto& id : participants_of(sc.assignment))
+        if (!dead_.count(id) && !sc.received.count(id)) missing.push_back(id);
+      const int64_t step = k;  // fault() may complete and erase this step
+      std::ostringstream d;
+      d << "no command for step " << step << " within " << scenario_.runtime.step_timeout_s << " s";
+      for (const auto& id : missing) {
+        fault(id, "timeout", step, d.str());
         if (mode_ == Mode::Ended) return;
       }
-      break;  // steps_ may have changed
+      break;  // steps_ has changed: look again at the next tick
     }
     // The plant is late only if it holds the grant and every command the grant names.
     bool plant_has_all = last_state_step_ < 0;

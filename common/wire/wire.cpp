@@ -319,8 +319,11 @@ dds_qos_t* make_qos(Durability durability, Delivery delivery, const std::string&
     dds_qset_durability(qos, DDS_DURABILITY_TRANSIENT_LOCAL);
     dds_qset_history(qos, DDS_HISTORY_KEEP_LAST, 1);
   } else if (delivery == Delivery::Reliable) {
+    // Lockstep keeps at most one step in flight, so a depth of 64 loses nothing from a
+    // live reader, while a dead one (whose lease has not expired yet) can never make the
+    // writer block, as it would with keep-all.
     dds_qset_durability(qos, DDS_DURABILITY_VOLATILE);
-    dds_qset_history(qos, DDS_HISTORY_KEEP_ALL, 0);
+    dds_qset_history(qos, DDS_HISTORY_KEEP_LAST, 64);
   } else {
     dds_qset_durability(qos, DDS_DURABILITY_VOLATILE);
     dds_qset_history(qos, DDS_HISTORY_KEEP_LAST, 64);

@@ -1,0 +1,127 @@
+"""Dead and hung controllers, over real processes: SIGKILL and SIGSTOP are detected within
+the step timeout, named, and each channel's fault policy (abort, hold, zero, failover) is
+applied; a controller that publishes non-finite torques is named as misbehaving."""
+import copy
+import os
+import signal
+import subprocess
+import time
+
+import harness as h
+
+d = h.scratch("faults")
+base = h.load_default()
+# A long run, so that there is a "mid-run" to kill in: 100 s simulated, no early exit.
+base["phases"] = [{"name": "reach", "assign": {"wheels": "attitude_pd", "joints": "joint_pd"},
+                   "exits": [{"to": "end", "after_s": 100}]}]
+base["max_time_s"] = 200
+standby = copy.deepcopy(base["controllers"][1])
+standby["id"] = "joint_pd_b"
+base["controllers"].append(standby)
+
+
+def scenario_with(name, wheels="abort", joints="abort", standby_id=None):
+    s = copy.deepcopy(base)
+    s["channels"] = {"wheels": {"fault_policy": wheels}, "joints": {"fault_policy": joints}}
+    if standby_id:
+        s["channels"]["joints"]["standby"] = standby_id
+    return h.write_scenario(d, name, s)
+
+
+def kill_mid_run(name, path, victim, sig=signal.SIGKILL, rows=800):
+    """Runs `path`, sends `sig` to `victim` once `rows` states are recorded; returns
+    (exit code, summary, seconds from the signal to the summary, output)."""
+    out = os.path.join(d, name)
+    p, rid = h.start_run(path, out, tag=name)
+    pid = h.pid_of(out, victim)
+    h.wait_rows(out, rows)
+    os.kill(pid, sig)
+    t_kill = time.time()
+    t_summary = None
+    while p.poll() is None:
+        if t_summary is None and os.path.exists(os.path.join(out, "summary.json")):
+            t_summary = time.time()
+        time.sleep(0.005)
+    if t_summary is None:
+        t_summary = time.time()
+    output = p.stdout.read() + p.stderr.read()
+    if sig == signal.SIGSTOP:
+        h.kill_quietly(pid, signal.SIGKILL)
+    return p.returncode, h.read_summary(out), t_summary - t_kill, output
+
+
+# abort: the run ends `fault` within 2 s, naming the controller.
+code, s, dt, out = kill_mid_run("abort", scenario_with("abort"), "joint_pd")
+h.check(code == 2 and s and s["end_reason"] == "fault", "abort: SIGKILL of joint_pd ends the run `fault`, exit 2 (got %s)" % code, out)
+h.check(s and s["faults"] and s["faults"][0]["participant"] == "joint_pd" and s["faults"][0]["policy"] == "abort",
+        "abort: the summary names joint_pd", s and s["faults"])
+h.check(s and "joint_pd" in s["end_detail"], "abort: the end detail names joint_pd: %s" % (s and s["end_detail"]))
+h.check(dt < 2.0, "abort: the summary is written %.2f s after the kill (< 2 s)" % dt)
+names, rows = h.read_state(os.path.join(d, "abort"))
+h.check([int(r["step"]) for r in rows] == list(range(len(rows))) and len(rows) == s["steps"] + 1,
+        "abort: state.csv is complete up to the last step (%d rows)" % len(rows))
+
+# hold and zero: the run goes on to completion without the controller.
+for policy, source in (("hold", "$hold"), ("zero", "$zero")):
+    code, s, dt, out = kill_mid_run(policy, scenario_with(policy, joints=policy), "joint_pd")
+    h.check(code == 0 and s and s["end_reason"] == "completed", "%s: the run completes after joint_pd is killed" % policy, out)
+    f = s["faults"][0] if s and s["faults"] else {}
+    h.check(f.get("participant") == "joint_pd" and f.get("policy") == policy, "%s: the fault is recorded with its policy" % policy, s and s["faults"])
+    joints = [a for a in s["assignments"] if a["channel"] == "joints"] if s else []
+    h.check(len(joints) == 2 and joints[0]["controller"] == "joint_pd" and joints[1]["controller"] == source
+            and joints[1]["first_step"] == f.get("step") and joints[1]["last_step"] == s["steps"] - 1,
+            "%s: joints driven by joint_pd, then by %s from the fault step %s" % (policy, source, f.get("step")), joints)
+    names, rows = h.read_state(os.path.join(d, policy))
+    k = f.get("step", 0)
+    if policy == "zero":
+        zero_after = all(r["joint_torque_%d" % i] == 0.0 for r in rows[k + 1:] for i in (1, 2, 3))
+        h.check(zero_after, "zero: every joint torque applied after step %d is 0" % k)
+    else:
+        held = rows[k]["joint_torque_1"]
+        h.check(all(r["joint_torque_1"] == held for r in rows[k + 1:]), "hold: the last joint torque is held after step %d" % k)
+
+# failover: the standby takes over at a step boundary.
+code, s, dt, out = kill_mid_run("failover", scenario_with("failover", joints="failover", standby_id="joint_pd_b"), "joint_pd")
+f = s["faults"][0] if s and s["faults"] else {}
+h.check(code == 0 and s and s["end_reason"] == "completed", "failover: the run completes", out)
+joints = [a for a in s["assignments"] if a["channel"] == "joints"] if s else []
+h.check("handover_step" in f and len(joints) == 2 and joints[1]["controller"] == "joint_pd_b"
+        and joints[1]["first_step"] == f["handover_step"] and joints[0]["last_step"] == f["handover_step"] - 1,
+        "failover: joint_pd_b drives joints from the hand-over step %s" % f.get("handover_step"), joints)
+names, rows = h.read_state(os.path.join(d, "failover"))
+h.check([int(r["step"]) for r in rows] == list(range(s["steps"] + 1)), "failover: no step lost or doubled")
+
+# SIGSTOP (a hung controller) is detected the same way.
+code, s, dt, out = kill_mid_run("sigstop", scenario_with("sigstop"), "attitude_pd", sig=signal.SIGSTOP)
+h.check(code == 2 and s and s["faults"] and s["faults"][0]["participant"] == "attitude_pd"
+        and s["faults"][0]["kind"] == "timeout", "SIGSTOP of attitude_pd: fault, named", s and s["faults"])
+h.check(dt < 2.0, "SIGSTOP: detected and summarised %.2f s after the signal (< 2 s)" % dt)
+
+# A misbehaving controller: non-finite torques are never applied; the sender is named.
+rid = h.run_id("nan")
+out_dir = os.path.join(d, "nan")
+path = scenario_with("nan", joints="hold")
+procs = [subprocess.Popen([os.path.join(h.BIN, "ffsr-orchestrator"), "--scenario", path, "--run-id", rid, "--out", out_dir],
+                          env=h.ENV, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)]
+for exe, extra in (("ffsr-plant", []), ("ffsr-controller", ["--id", "attitude_pd"]),
+                   ("ffsr-controller", ["--id", "joint_pd", "--inject", "nan@300"]), ("ffsr-controller", ["--id", "joint_pd_b"])):
+    procs.append(subprocess.Popen([os.path.join(h.BIN, exe), "--scenario", path, "--run-id", rid] + extra,
+                                  env=h.ENV, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+code = procs[0].wait(timeout=120)
+for p in procs[1:]:
+    try:
+        p.wait(timeout=10)
+    except subprocess.TimeoutExpired:
+        p.kill()
+s = h.read_summary(out_dir)
+f = s["faults"][0] if s and s["faults"] else {}
+h.check(code == 0 and s["end_reason"] == "completed", "NaN: the run completes under hold", procs[0].stdout.read())
+h.check(f.get("participant") == "joint_pd" and f.get("kind") == "misbehaving" and f.get("step") == 300
+        and "not finite" in f.get("detail", ""), "NaN: joint_pd named as misbehaving at step 300", f)
+names, rows = h.read_state(out_dir)
+h.check(all(r["joint_torque_1"] == rows[300]["joint_torque_1"] for r in rows[301:]),
+        "NaN: the NaN command was never applied (the held torque is finite: %g)" % rows[301]["joint_torque_1"])
+rejected = [e for e in h.read_events(out_dir) if e["kind"] == "rejected"]
+h.check(s["rejected_samples"] >= 1 and any("not finite" in e["reason"] for e in rejected),
+        "NaN: the sample is rejected, counted (%d) and logged" % s["rejected_samples"])
+h.done()
