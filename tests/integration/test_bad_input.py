@@ -1,0 +1,88 @@
+"""Bad input gets a clear error and nothing is lost: a wrong scenario fails at load with one
+line naming the file and the key, before any process starts; commands from strangers, other
+runs or stale steps are rejected, counted and logged, never applied; Ctrl-C leaves a summary
+saying `stopped` and a complete state.csv."""
+import copy
+import os
+import signal
+import subprocess
+import time
+
+import harness as h
+
+d = h.scratch("bad_input")
+good = h.load_default()
+
+
+def bad(name, mutate, key):
+    s = copy.deepcopy(good)
+    mutate(s)
+    path = h.write_scenario(d, name, s)
+    out = os.path.join(d, "out_" + name)
+    p = h.ffsr("run", path, "--out", out, timeout=30)
+    lines = [l for l in p.stderr.splitlines() if l.strip()]
+    ok = (p.returncode == 1 and len(lines) == 1 and path in lines[0] and key in lines[0] and "expected" in lines[0]
+          and not os.path.exists(out))
+    h.check(ok, "%s: one line naming the file and %s, no process started" % (name, key), p.stderr)
+
+
+bad("missing_key", lambda s: s["robot"]["base"].pop("mass_kg"), "robot.base")
+bad("wrong_type", lambda s: s.__setitem__("dt_s", "fast"), "dt_s")
+bad("negative_mass", lambda s: s["robot"]["links"][1].__setitem__("mass_kg", -10), "robot.links[1].mass_kg")
+bad("unknown_controller_type", lambda s: s["controllers"][0].__setitem__("type", "magic_pd"), "controllers[0].type")
+bad("unknown_channel", lambda s: s["phases"][0]["assign"].__setitem__("thrusters", "joint_pd"), "phases[0].assign")
+bad("unknown_controller_id", lambda s: s["phases"][1]["assign"].__setitem__("joints", "ghost"), "phases[1].assign.joints")
+def no_way_out(s):
+    s["phases"][0]["exits"] = s["phases"][0]["exits"][:1]  # reach -> hold only
+    s["phases"][1]["exits"] = [{"to": "reach", "after_s": 1}]  # hold -> reach only
+
+
+bad("no_way_out", no_way_out, "phases")
+bad("param_size", lambda s: s["controllers"][1]["params"].__setitem__("kp", [1, 2]), "controllers[1].params.kp")
+bad("unknown_param", lambda s: s["controllers"][1]["params"].__setitem__("kq", [1, 2, 3]), "controllers[1].params.kq")
+bad("bad_policy", lambda s: s.__setitem__("channels", {"joints": {"fault_policy": "pray"}}), "channels.joints.fault_policy")
+
+# Rejected samples: a rogue participant sends commands from a stranger, from another run,
+# for a stale step and with non-finite values. The run must not notice them.
+scenario = os.path.join(h.ROOT, "configs", "default.json")
+code, ref, out = h.run(scenario, os.path.join(d, "clean"), tag="clean")
+out = os.path.join(d, "rogue")
+p, rid = h.start_run(scenario, out, "--paused", tag="rogue")
+rogue = subprocess.Popen([os.path.join(h.BIN, "..", "tests", "..", "bin", "ffsr-rogue"), "--run-id", rid, "--first-step", "0",
+                          "--count", "5"], env=h.ENV, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+h.pid_of(out, "plant")
+time.sleep(1.0)  # the rogue's endpoints match the plant's
+h.ffsr("ctl", "resume", "--run", rid, check=True)
+stdout, stderr = p.communicate(timeout=120)
+rogue_out = rogue.communicate(timeout=30)[0]
+s = h.read_summary(out)
+h.check(p.returncode == 0 and s["end_reason"] == "completed", "with a rogue participant the run completes", stdout + stderr)
+h.check(rogue.returncode == 0, "the rogue sent its bad commands", rogue_out)
+h.check(s["state_log_sha256"] == ref["state_log_sha256"], "rejected commands were never applied: same state log as a clean run")
+reasons = [e["reason"] for e in h.read_events(out) if e["kind"] == "rejected"]
+for what in ("stranger", "another run", "stale"):
+    h.check(any(what in r for r in reasons), "rejected and logged: %s" % what)
+h.check(s["rejected_samples"] == 20, "20 rejected samples counted (%d): 5 rounds x 4 bad commands"
+        % s["rejected_samples"])
+h.check(s["faults"] == [], "no controller is blamed for the rogue's samples")
+
+# Ctrl-C: the launcher stops every process, the summary says `stopped`, state.csv is complete.
+long = copy.deepcopy(good)
+long["phases"] = [{"name": "reach", "assign": {"wheels": "attitude_pd", "joints": "joint_pd"},
+                   "exits": [{"to": "end", "after_s": 500}]}]
+long["max_time_s"] = 600
+path = h.write_scenario(d, "long", long)
+out = os.path.join(d, "ctrl_c")
+p, rid = h.start_run(path, out, tag="ctrlc")
+h.wait_rows(out, 1000)
+p.send_signal(signal.SIGINT)
+stdout, stderr = p.communicate(timeout=30)
+s = h.read_summary(out)
+h.check(p.returncode == 3 and s and s["end_reason"] == "stopped", "Ctrl-C: summary says stopped, exit 3 (got %s)" % p.returncode,
+        stdout + stderr)
+names, rows = h.read_state(out)
+h.check(len(rows) == s["steps"] + 1 and [int(r["step"]) for r in rows] == list(range(len(rows))),
+        "Ctrl-C: state.csv complete up to the last step (%d rows)" % len(rows))
+left = subprocess.run(["pgrep", "-f", "--", "--run-id " + rid], stdout=subprocess.PIPE, text=True).stdout.split()
+h.check(not left, "Ctrl-C: no process of the run is left (%s)" % left)
+h.done()

@@ -1,0 +1,90 @@
+"""Live swap and the control tool, over real processes: a channel moved with `ffsr ctl
+assign --at-step K` while the run goes on gives the same state log as a run that had the
+new controller scheduled from step K; killing the old controller afterwards changes
+nothing; pause, step, run-to and shadow work on a running run."""
+import copy
+import os
+import re
+import time
+
+import harness as h
+
+d = h.scratch("live_swap")
+base = h.load_default()
+b = copy.deepcopy(base["controllers"][1])
+b["id"] = "joint_pd_b"
+b["params"]["kp"] = [40, 40, 15]
+b["params"]["kd"] = [50, 50, 12]
+c = copy.deepcopy(base["controllers"][1])
+c["id"] = "joint_pd_c"
+c["params"]["kp"] = [10, 10, 5]
+base["controllers"] += [b, c]
+K = 300
+
+scheduled = copy.deepcopy(base)
+scheduled["schedule"] = [{"step": K, "channel": "joints", "controller": "joint_pd_b"}]
+code_a, sa, out_a = h.run(h.write_scenario(d, "scheduled", scheduled), os.path.join(d, "a"), tag="swapA")
+h.check(code_a == 0 and sa["end_reason"] == "completed", "scheduled swap run completes", out_a)
+joints_a = [x for x in sa["assignments"] if x["channel"] == "joints"]
+h.check([(x["controller"], x["first_step"]) for x in joints_a] == [("joint_pd", 0), ("joint_pd_b", K)],
+        "scheduled: joints move from joint_pd to joint_pd_b at step %d" % K, joints_a)
+
+
+def ctl(rid, *args):
+    p = h.ffsr("ctl", *args, "--run", rid, timeout=30)
+    return p.returncode, (p.stdout + p.stderr).strip()
+
+
+def wait_paused(rid, timeout=30):
+    until = time.time() + timeout
+    while time.time() < until:
+        code, msg = ctl(rid, "status")
+        if "mode paused" in msg:
+            return int(re.search(r"step (-?\d+)", msg).group(1))
+        time.sleep(0.05)
+    raise AssertionError("run %s never paused" % rid)
+
+
+live = h.write_scenario(d, "live", base)
+out_b = os.path.join(d, "b")
+p, rid = h.start_run(live, out_b, "--paused", tag="swapB")
+step0 = wait_paused(rid)
+h.check(step0 == 0, "--paused: the run holds at step 0 (status says %d)" % step0)
+code, msg = ctl(rid, "run-to", "2.0")
+h.check(code == 0, "ctl run-to 2.0 accepted: " + msg)
+at = wait_paused(rid)
+h.check(at == 200, "run-to 2.0 pauses at step 200 (got %d)" % at)
+code, msg = ctl(rid, "step", "5")
+at = wait_paused(rid)
+h.check(code == 0 and at == 205, "ctl step 5 advances exactly 5 steps (now %d)" % at)
+code, msg = ctl(rid, "assign", "joints", "joint_pd_b", "--at-step", "100")
+h.check(code != 0 and "already decided" in msg, "assign at a past step is refused: " + msg)
+code, msg = ctl(rid, "assign", "joints", "nobody")
+h.check(code != 0 and "not a controller" in msg, "assign to an unknown controller is refused: " + msg)
+code, msg = ctl(rid, "shadow", "joints", "joint_pd_c")
+h.check(code == 0, "ctl shadow joints joint_pd_c accepted: " + msg)
+code, msg = ctl(rid, "assign", "joints", "joint_pd_b", "--at-step", str(K))
+h.check(code == 0 and ("at step %d" % K) in msg, "ctl assign joints joint_pd_b --at-step %d accepted: %s" % (K, msg))
+code, msg = ctl(rid, "resume")
+h.check(code == 0, "ctl resume accepted: " + msg)
+old_pid = h.pid_of(out_b, "joint_pd")
+h.wait_rows(out_b, K + 100)
+h.kill_quietly(old_pid)  # the old controller, after the swap: no effect on the run
+stdout, stderr = p.communicate(timeout=120)
+sb = h.read_summary(out_b)
+h.check(p.returncode == 0 and sb and sb["end_reason"] == "completed", "live-swap run completes after the old controller is killed",
+        stdout + stderr)
+h.check(sb and sb["faults"] == [], "killing the old controller after the swap is not a fault", sb and sb["faults"])
+joints_b = [x for x in sb["assignments"] if x["channel"] == "joints"]
+h.check(joints_b == joints_a, "live swap: same hand-over step as the scheduled run", joints_b)
+h.check(sb["state_log_sha256"] == sa["state_log_sha256"],
+        "live swap: state log identical to the scheduled run (%s)" % sb["state_log_sha256"][:16])
+names, rows = h.read_state(out_b)
+h.check([int(r["step"]) for r in rows] == list(range(sb["steps"] + 1)), "no step lost or doubled")
+with open(os.path.join(out_b, "commands.csv")) as f:
+    shadow_rows = [r.split(",") for r in f.read().splitlines()[1:] if ",joint_pd_c,shadow," in r]
+h.check(shadow_rows and int(shadow_rows[0][1]) == 206 and len(shadow_rows) == sb["steps"] - 206,
+        "shadow: joint_pd_c's commands are recorded from step 206 on (%d rows), never applied" % len(shadow_rows))
+events = [e for e in h.read_events(out_b) if e["kind"] == "assign"]
+h.check(events and events[0]["first_step"] == K and events[0]["controller"] == "joint_pd_b", "the swap is an event in the log")
+h.done()

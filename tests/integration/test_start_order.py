@@ -1,0 +1,45 @@
+"""Processes started by hand, in any order and with delays, still meet at step 0 and give
+the same state log as the launcher's run."""
+import os
+import subprocess
+import time
+
+import harness as h
+
+d = h.scratch("start_order")
+scenario = os.path.join(h.ROOT, "configs", "default.json")
+code, ref, out = h.run(scenario, os.path.join(d, "ref"), tag="ref")
+h.check(code == 0, "reference run completes", out)
+
+ORDERS = {
+    "controllers_first": [("attitude_pd", 0.0), ("joint_pd", 0.7), ("plant", 0.7), ("orchestrator", 0.5)],
+    "orchestrator_first": [("orchestrator", 0.0), ("plant", 1.0), ("joint_pd", 0.3), ("attitude_pd", 0.8)],
+    "plant_last": [("joint_pd", 0.0), ("orchestrator", 0.4), ("attitude_pd", 0.4), ("plant", 1.2)],
+}
+for name, order in ORDERS.items():
+    rid = h.run_id(name[:6])
+    out = os.path.join(d, name)
+    procs = {}
+    for who, delay in order:
+        time.sleep(delay)
+        if who == "orchestrator":
+            cmd = ["ffsr-orchestrator", "--out", out]
+        elif who == "plant":
+            cmd = ["ffsr-plant"]
+        else:
+            cmd = ["ffsr-controller", "--id", who]
+        procs[who] = subprocess.Popen([os.path.join(h.BIN, cmd[0]), "--scenario", scenario, "--run-id", rid] + cmd[1:],
+                                      env=h.ENV, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    code = procs["orchestrator"].wait(timeout=120)
+    for who, p in procs.items():
+        try:
+            p.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            h.check(False, "%s: %s exits by itself at the end" % (name, who))
+    s = h.read_summary(out)
+    h.check(code == 0 and s and s["end_reason"] == "completed", "%s: completes" % name, procs["orchestrator"].stdout.read())
+    h.check(s and s["state_log_sha256"] == ref["state_log_sha256"], "%s: same state log as the launcher's run" % name)
+    rc = {who: p.returncode for who, p in procs.items()}
+    h.check(all(v == 0 for v in rc.values()), "%s: every process exits 0 (%s)" % (name, rc))
+h.done()
