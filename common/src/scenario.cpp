@@ -304,6 +304,16 @@ class Reader {
     for (std::size_t i = 0; i < 3; ++i) positive(v[i], idx(path, i));
     return out;
   }
+  // Principal moments of a real body: each positive, and no one larger than the other two
+  // together (Simbody refuses such an inertia).
+  Vec3 inertia3(const json& v, const std::string& path) const {
+    Vec3 m = positive3(v, path);
+    const double slack = 1e-12 * (m[0] + m[1] + m[2]);
+    for (int i = 0; i < 3; ++i)
+      if (m[i] > m[(i + 1) % 3] + m[(i + 2) % 3] + slack)
+        fail(path, "principal moments satisfying the triangle inequality (each <= the sum of the other two)", describe(v));
+    return m;
+  }
   Vec3 axis(const json& v, const std::string& path) const {
     Vec3 a = vec3(v, path);
     const double norm = std::sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2]);
@@ -325,7 +335,7 @@ BaseSpec read_base(const Reader& r, const json& v, const std::string& p) {
   r.object(v, p, {"mass_kg", "inertia_kgm2", "joint1_from_com_m"});
   BaseSpec b;
   b.mass_kg = r.positive(r.required(v, p, "mass_kg"), sub(p, "mass_kg"));
-  b.inertia_kgm2 = r.positive3(r.required(v, p, "inertia_kgm2"), sub(p, "inertia_kgm2"));
+  b.inertia_kgm2 = r.inertia3(r.required(v, p, "inertia_kgm2"), sub(p, "inertia_kgm2"));
   b.joint1_from_com_m = r.vec3(r.required(v, p, "joint1_from_com_m"), sub(p, "joint1_from_com_m"));
   return b;
 }
@@ -359,7 +369,7 @@ LinkSpec read_link(const Reader& r, const json& v, const std::string& p, std::si
   l.com_from_joint_m = r.vec3(r.required(v, p, "com_from_joint_m"), sub(p, "com_from_joint_m"));
   l.distal_from_com_m = r.vec3(r.required(v, p, "distal_from_com_m"), sub(p, "distal_from_com_m"));
   l.mass_kg = r.positive(r.required(v, p, "mass_kg"), sub(p, "mass_kg"));
-  l.inertia_kgm2 = r.positive3(r.required(v, p, "inertia_kgm2"), sub(p, "inertia_kgm2"));
+  l.inertia_kgm2 = r.inertia3(r.required(v, p, "inertia_kgm2"), sub(p, "inertia_kgm2"));
   if (const json* t = Reader::optional(v, "torque_limit_Nm"))
     l.torque_limit_Nm = r.non_negative(*t, sub(p, "torque_limit_Nm"));
   return l;

@@ -120,13 +120,13 @@ TEST(ScenarioDefault, LoadsWithExpectedValues) {
   ASSERT_NE(jpd, nullptr);
   EXPECT_EQ(s.find_controller("nope"), nullptr);
   EXPECT_EQ(att->type, "attitude_pd");
-  EXPECT_EQ(att->params.at("kp"), (std::vector<double>{60, 60, 60}));
-  EXPECT_EQ(att->params.at("kd"), (std::vector<double>{120, 120, 120}));
+  EXPECT_EQ(att->params.at("kp"), (std::vector<double>{200, 200, 200}));
+  EXPECT_EQ(att->params.at("kd"), (std::vector<double>{150, 150, 150}));
   EXPECT_EQ(att->params.at("goal_rad"), (std::vector<double>{0, 0, 0}));
   EXPECT_EQ(att->params.count("goal_deg"), 0u);
   EXPECT_EQ(jpd->type, "joint_pd");
-  EXPECT_EQ(jpd->params.at("kp"), (std::vector<double>{20, 20, 20}));
-  EXPECT_EQ(jpd->params.at("kd"), (std::vector<double>{15, 15, 15}));
+  EXPECT_EQ(jpd->params.at("kp"), (std::vector<double>{30, 30, 10}));
+  EXPECT_EQ(jpd->params.at("kd"), (std::vector<double>{45, 45, 10}));
   const auto& goal = jpd->params.at("goal_rad");
   ASSERT_EQ(goal.size(), 3u);
   EXPECT_NEAR(goal[0], 20 * kDeg, 1e-15);
@@ -380,6 +380,14 @@ TEST(ScenarioBad, WrongVectorSize) {
   j = default_json();
   j["initial_state"]["wheel_speeds_rad_s"] = {0, 0, 0, 0};
   EXPECT_TRUE(RejectedAt(error_of(j), "initial_state.wheel_speeds_rad_s")) << error_of(j);
+}
+
+TEST(ScenarioBad, InertiaBreakingTheTriangleInequality) {
+  json j = default_json();
+  j["robot"]["links"][0]["inertia_kgm2"] = {0.2, 0.01, 0.18};
+  const std::string m = error_of(j);
+  EXPECT_TRUE(RejectedAt(m, "robot.links[0].inertia_kgm2")) << m;
+  EXPECT_NE(m.find("triangle inequality"), std::string::npos) << m;
 }
 
 TEST(ScenarioBad, ZeroAxis) {
