@@ -90,6 +90,7 @@ class ControllerClient {
     wire::CommandMsg cmd;
     cmd.header = wire::Header{run_id_, 0, state.header.step, state.header.t_ns, spec_.id};
     for (auto& [channel, values] : out.channels) cmd.channels.push_back(wire::ChannelCommand{channel, values});
+    cmd.diagnostics = std::move(out.diagnostics);
     if (state.header.step == inject_step_ && !cmd.channels.empty()) {
       if (inject_kind_ == "nan") cmd.channels[0].values[0] = std::numeric_limits<double>::quiet_NaN();
       if (inject_kind_ == "size") cmd.channels[0].values.push_back(0.0);

@@ -315,6 +315,7 @@ void OrchestratorNode::flush_commands() {
       bool active = false;
       for (const auto& ca : it->second.assignment) active = active || ca.active == id;
       recorder_.command(cmd, active ? "active" : "shadow", t);
+      recorder_.diagnostics(cmd, active ? "active" : "shadow", t);
     }
     steps_.erase(it);
   }

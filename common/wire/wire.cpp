@@ -28,6 +28,7 @@ struct Scratch {
   std::deque<std::vector<ffsr_wire_ChannelAssignment>> assignments;
   std::deque<std::vector<ffsr_wire_ChannelCommand>> commands;
   std::deque<std::vector<ffsr_wire_ChannelSource>> sources;
+  std::deque<std::vector<ffsr_wire_NamedValue>> named;
   std::deque<std::unique_ptr<bool[]>> bools;
 };
 
@@ -178,12 +179,20 @@ template <> struct Traits<CommandMsg> {
     c.channels._maximum = c.channels._length = static_cast<uint32_t>(arr.size());
     c.channels._buffer = arr.data();
     c.channels._release = false;
+    sc.named.emplace_back();
+    auto& named = sc.named.back();
+    for (const auto& [name, value] : m.diagnostics) named.push_back(ffsr_wire_NamedValue{cstr(name), value});
+    c.diagnostics._maximum = c.diagnostics._length = static_cast<uint32_t>(named.size());
+    c.diagnostics._buffer = named.data();
+    c.diagnostics._release = false;
     c.compute_ns = m.compute_ns;
   }
   static void from(const C& c, CommandMsg& m) {
     m.header = from_c(c.header);
     for (uint32_t i = 0; i < c.channels._length; ++i)
       m.channels.push_back(ChannelCommand{str(c.channels._buffer[i].channel), vec(c.channels._buffer[i].values)});
+    for (uint32_t i = 0; i < c.diagnostics._length; ++i)
+      m.diagnostics.emplace_back(str(c.diagnostics._buffer[i].name), c.diagnostics._buffer[i].value);
     m.compute_ns = c.compute_ns;
   }
 };

@@ -45,7 +45,7 @@ class AttitudePd : public Controller {
     const Eigen::Vector3d u = -(kp_.cwiseProduct(e) + kd_.cwiseProduct(w_body));
     const Eigen::VectorXd tau = allocation_ * u;
     out.set("wheels", std::vector<double>(tau.data(), tau.data() + tau.size()));
-    out.diagnostics = {{"attitude_error_rad", aa.angle()}};
+    out.diagnostics = {{"attitude_error {rad}", aa.angle()}};
   }
 
  private:
@@ -76,7 +76,7 @@ class JointPd : public Controller {
       max_error = std::max(max_error, std::abs(e));
     }
     out.set("joints", std::move(tau));
-    out.diagnostics = {{"max_joint_error_rad", max_error}};
+    out.diagnostics = {{"max_joint_error {rad}", max_error}};
   }
 
  private:

@@ -110,6 +110,7 @@ Recorder::Recorder(const std::string& dir, const Scenario& scenario)
 Recorder::~Recorder() {
   for (std::FILE* f : {state_, commands_, events_})
     if (f) std::fclose(f);
+  for (auto& [id, d] : diagnostics_) std::fclose(d.file);
 }
 
 void Recorder::state(const wire::StateMsg& state) {
@@ -131,6 +132,29 @@ void Recorder::command(const wire::CommandMsg& command, const std::string& role,
   }
 }
 
+void Recorder::diagnostics(const wire::CommandMsg& command, const std::string& role, double t_s) {
+  if (command.diagnostics.empty()) return;
+  DiagnosticsFile& d = diagnostics_[command.header.writer_id];
+  if (!d.file) {
+    d.file = open_file(dir_ + "/diagnostics_" + command.header.writer_id + ".csv");
+    std::string header = "t {s},step {1},role {name}";
+    for (const auto& [name, value] : command.diagnostics) {
+      d.names.push_back(name);
+      header += "," + name;
+    }
+    std::fputs((header + "\n").c_str(), d.file);
+  }
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%.17g,%lld,", t_s, static_cast<long long>(command.header.step));
+  std::string r = buf + role;
+  for (const auto& name : d.names) {
+    auto it = std::find_if(command.diagnostics.begin(), command.diagnostics.end(), [&](const auto& nv) { return nv.first == name; });
+    if (it == command.diagnostics.end()) r += ",";
+    else num(r, it->second);
+  }
+  std::fputs((r + "\n").c_str(), d.file);
+}
+
 void Recorder::event(const nlohmann::json& event) {
   const std::string line = event.dump() + "\n";
   std::fputs(line.c_str(), events_);
@@ -140,6 +164,7 @@ void Recorder::event(const nlohmann::json& event) {
 void Recorder::flush() {
   for (std::FILE* f : {state_, commands_, events_})
     if (f) std::fflush(f);
+  for (auto& [id, d] : diagnostics_) std::fflush(d.file);
 }
 
 std::string Recorder::finish_state_log() {

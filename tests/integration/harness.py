@@ -41,7 +41,8 @@ def scratch(name):
 
 
 def load_default():
-    with open(os.path.join(ROOT, "configs", "default.json")) as f:
+    """The PD reach scenario the runtime tests vary (configs/pd_reach.json)."""
+    with open(os.path.join(ROOT, "configs", "pd_reach.json")) as f:
         return json.load(f)
 
 

@@ -44,7 +44,7 @@ bad("bad_policy", lambda s: s.__setitem__("channels", {"joints": {"fault_policy"
 
 # Rejected samples: a rogue participant sends commands from a stranger, from another run,
 # for a stale step and with non-finite values. The run must not notice them.
-scenario = os.path.join(h.ROOT, "configs", "default.json")
+scenario = os.path.join(h.ROOT, "configs", "pd_reach.json")
 code, ref, out = h.run(scenario, os.path.join(d, "clean"), tag="clean")
 out = os.path.join(d, "rogue")
 p, rid = h.start_run(scenario, out, "--paused", tag="rogue")

@@ -7,7 +7,7 @@ import time
 import harness as h
 
 d = h.scratch("start_order")
-scenario = os.path.join(h.ROOT, "configs", "default.json")
+scenario = os.path.join(h.ROOT, "configs", "pd_reach.json")
 code, ref, out = h.run(scenario, os.path.join(d, "ref"), tag="ref")
 h.check(code == 0, "reference run completes", out)
 

@@ -19,12 +19,12 @@ namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 constexpr double kDeg = kPi / 180.0;
-const char* const kDefault = "configs/default.json";
+const char* const kDefault = "configs/pd_reach.json";
 const char* const kFile = "bad.json";
 
 json default_json() {
   std::ifstream in(kDefault);
-  if (!in) throw std::runtime_error("cannot open configs/default.json (run from the project root)");
+  if (!in) throw std::runtime_error("cannot open configs/pd_reach.json (run from the project root)");
   return json::parse(in);
 }
 
@@ -62,7 +62,7 @@ bool contains(const std::string& s, const std::string& part) { return s.find(par
 TEST(ScenarioDefault, LoadsWithExpectedValues) {
   const Scenario s = ffsr::load_scenario(kDefault);
   EXPECT_EQ(s.file, kDefault);
-  EXPECT_EQ(s.name, "default");
+  EXPECT_EQ(s.name, "pd_reach");
   EXPECT_DOUBLE_EQ(s.dt_s, 0.01);
   EXPECT_DOUBLE_EQ(s.max_time_s, 60);
 

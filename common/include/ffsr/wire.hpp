@@ -7,6 +7,7 @@
 #include <functional>
 #include <memory>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "ffsr/plant_state.hpp"
@@ -46,6 +47,7 @@ struct ChannelCommand {
 struct CommandMsg {
   Header header;
   std::vector<ChannelCommand> channels;
+  std::vector<std::pair<std::string, double>> diagnostics;  // "name {unit}" -> value
   int64_t compute_ns = 0;
 };
 

@@ -26,7 +26,8 @@ struct ControllerInput {
 /// torque on wheel 1..m about its spin axis in N m, the base feels the opposite).
 struct ControllerOutput {
   std::vector<std::pair<std::string, std::vector<double>>> channels;
-  /// Named internal signals for the record (gains, sliding variables, phases, ...).
+  /// Named internal signals for the record (gains, sliding variables, phases, ...), each
+  /// named "name {unit}"; recorded in diagnostics_<controller>.csv.
   std::vector<std::pair<std::string, double>> diagnostics;
   void set(const std::string& channel, std::vector<double> values);
 };

@@ -4,6 +4,7 @@
 #pragma once
 
 #include <cstdio>
+#include <map>
 #include <string>
 #include <vector>
 
@@ -31,6 +32,9 @@ class Recorder {
   void state(const wire::StateMsg& state);
   /// role: "active" or "shadow".
   void command(const wire::CommandMsg& command, const std::string& role, double t_s);
+  /// The command's diagnostics, one row in diagnostics_<controller>.csv (columns fixed by
+  /// the first command of that controller).
+  void diagnostics(const wire::CommandMsg& command, const std::string& role, double t_s);
   void event(const nlohmann::json& event);
   void flush();
   /// Closes state.csv and returns its SHA-256.
@@ -43,6 +47,11 @@ class Recorder {
   std::FILE* state_ = nullptr;
   std::FILE* commands_ = nullptr;
   std::FILE* events_ = nullptr;
+  struct DiagnosticsFile {
+    std::FILE* file = nullptr;
+    std::vector<std::string> names;
+  };
+  std::map<std::string, DiagnosticsFile> diagnostics_;
   Sha256 state_hash_;
   std::string digest_;
   size_t width_joints_ = 0, width_wheels_ = 0;

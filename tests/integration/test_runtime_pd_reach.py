@@ -1,16 +1,16 @@
-"""The default scenario over real processes and DDS: completes with every step published,
+"""The PD reach scenario (configs/pd_reach.json) over real processes and DDS: completes with every step published,
 is bit-reproducible, and conserves momentum while the wheels and the arm move."""
 import math
 import os
 
 import harness as h
 
-d = h.scratch("runtime_default")
-scenario = os.path.join(h.ROOT, "configs", "default.json")
+d = h.scratch("runtime_pd_reach")
+scenario = os.path.join(h.ROOT, "configs", "pd_reach.json")
 code1, s1, out1 = h.run(scenario, os.path.join(d, "a"), tag="def")
 code2, s2, out2 = h.run(scenario, os.path.join(d, "b"), tag="def")
 
-h.check(code1 == 0 and s1 and s1["end_reason"] == "completed", "default scenario completes (exit %s)" % code1, out1)
+h.check(code1 == 0 and s1 and s1["end_reason"] == "completed", "PD reach scenario completes (exit %s)" % code1, out1)
 h.check(code2 == 0 and s2 and s2["end_reason"] == "completed", "second run completes")
 for key in ["end_reason", "steps", "sim_time_s", "wall_time_s", "real_time_factor", "phases", "assignments",
             "faults", "state_log_sha256"]:
