@@ -1,11 +1,15 @@
 // ffsr-plant: the plant server process. Thin: parse, load, wire, run.
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
 #include <cmath>
+#include <fstream>
+#include <sstream>
 #include <cstdio>
 #include <iostream>
 
 #include "ffsr/cli.hpp"
+#include "ffsr/protocol.hpp"
 #include "plant_model.hpp"
 #include "plant_node.hpp"
 
@@ -13,20 +17,66 @@ namespace {
 
 const char* kUsage =
     "usage: ffsr-plant --scenario FILE --run-id ID [--debug]\n"
-    "       ffsr-plant --scenario FILE --standalone-steps N   (Simbody alone, no middleware: prints steps/s)\n";
+    "       ffsr-plant --scenario FILE --standalone-steps N   (Simbody alone, no middleware: prints steps/s)\n"
+    "       ffsr-plant --scenario FILE --replay STATE_CSV      (the same, replaying a run's applied torques)\n";
 
-// The plant stepping alone under a deterministic torque pattern: the benchmark baseline.
-int run_standalone(const ffsr::Scenario& scenario, long steps) {
+// The plant stepping alone, with no middleware: the benchmark's baseline. With a recorded
+// state.csv it replays the torques that run applied, so it does the same physics work.
+std::vector<std::vector<double>> replay_torques(const std::string& path, size_t n, size_t m) {
+  std::ifstream in(path);
+  if (!in) throw std::runtime_error("cannot read " + path);
+  std::string line;
+  std::getline(in, line);
+  std::vector<std::string> names;
+  {
+    std::stringstream ss(line);
+    std::string cell;
+    while (std::getline(ss, cell, ',')) names.push_back(cell.substr(0, cell.find(" {")));
+  }
+  std::vector<size_t> columns;
+  for (size_t i = 1; i <= n; ++i) columns.push_back(std::find(names.begin(), names.end(), "joint_torque_" + std::to_string(i)) - names.begin());
+  for (size_t i = 1; i <= m; ++i) columns.push_back(std::find(names.begin(), names.end(), "wheel_torque_" + std::to_string(i)) - names.begin());
+  for (size_t c : columns)
+    if (c >= names.size()) throw std::runtime_error(path + ": no torque columns for this robot");
+  std::vector<std::vector<double>> rows;
+  bool first = true;
+  while (std::getline(in, line)) {
+    std::vector<std::string> cells;
+    std::stringstream ss(line);
+    std::string cell;
+    while (std::getline(ss, cell, ',')) cells.push_back(cell);
+    if (first) {  // row k carries the torques applied over step k-1: skip the initial state
+      first = false;
+      continue;
+    }
+    std::vector<double> r;
+    for (size_t c : columns) r.push_back(std::stod(cells.at(c)));
+    rows.push_back(r);
+  }
+  return rows;
+}
+
+int run_standalone(const ffsr::Scenario& scenario, long steps, const std::string& replay) {
   ffsr::PlantModel model(scenario);
   const size_t n = scenario.robot.links.size(), m = scenario.robot.wheels.size();
+  std::vector<std::vector<double>> recorded;
+  if (!replay.empty()) {
+    recorded = replay_torques(replay, n, m);
+    steps = static_cast<long>(recorded.size());
+  }
   std::vector<double> joints(n), wheels(m);
   double snapshot_checksum = 0;
   const double t0 = ffsr::wall_seconds();
   for (long k = 0; k < steps; ++k) {
-    for (size_t i = 0; i < n; ++i) joints[i] = 0.5 * std::sin(0.01 * k + i);
-    for (size_t i = 0; i < m; ++i) wheels[i] = 0.2 * std::cos(0.013 * k + i);
+    if (!recorded.empty()) {
+      std::copy(recorded[k].begin(), recorded[k].begin() + n, joints.begin());
+      std::copy(recorded[k].begin() + n, recorded[k].end(), wheels.begin());
+    } else {
+      for (size_t i = 0; i < n; ++i) joints[i] = 0.5 * std::sin(0.01 * k + i);
+      for (size_t i = 0; i < m; ++i) wheels[i] = 0.2 * std::cos(0.013 * k + i);
+    }
     model.set_torques(joints, wheels);
-    model.advance_to((k + 1) * scenario.dt_s);
+    model.advance_to(ffsr::step_time_s(k + 1, scenario.dt_s));
     snapshot_checksum += model.snapshot().kinetic_energy_J;  // the plant publishes one per step
   }
   const double wall = ffsr::wall_seconds() - t0;
@@ -45,7 +95,8 @@ int main(int argc, char** argv) {
       return 0;
     }
     const ffsr::Scenario scenario = ffsr::load_scenario(args.required("scenario"));
-    if (args.has("standalone-steps")) return run_standalone(scenario, static_cast<long>(args.number("standalone-steps", 1000)));
+    if (args.has("standalone-steps") || args.has("replay"))
+      return run_standalone(scenario, static_cast<long>(args.number("standalone-steps", 1000)), args.get("replay", ""));
     ffsr::PlantNodeOptions options;
     options.run_id = args.required("run-id");
     options.debug = args.has("debug");

@@ -55,4 +55,15 @@ with open(os.path.join(d, "a", "commands.csv")) as f:
 applied = [r for r in cmd_rows if r[3] == "active"]
 h.check(len(applied) == 2 * s1["steps"] and all(r[3] in ("active", "unapplied") for r in cmd_rows),
         "commands.csv: one applied row per controller per step (%d)" % len(applied))
+
+# The plant alone, replaying the torques the run applied, reproduces the run bit for bit:
+# the middleware carries the numbers exactly and adds nothing to the physics.
+import json
+import subprocess
+r = subprocess.run([os.path.join(h.BIN, "ffsr-plant"), "--scenario", scenario, "--replay", os.path.join(d, "a", "state.csv")],
+                   stdout=subprocess.PIPE, text=True, env=h.ENV)
+replay = json.loads(r.stdout.strip().splitlines()[-1])
+ke_sum = sum(row["kinetic_energy"] for row in rows[1:])
+h.check(replay["steps"] == s1["steps"] and replay["checksum"] == ke_sum,
+        "the plant alone, replaying the applied torques, reproduces the run's kinetic energy exactly (%r)" % replay["checksum"])
 h.done()
