@@ -415,15 +415,16 @@ void OrchestratorNode::tick(double now) {
       break;  // steps_ has changed: look again at the next tick
     }
     // The plant is late only if it holds the grant and every command the grant names.
-    bool plant_has_all = last_state_step_ < 0;
+    // (A step no longer in steps_ was complete: every command arrived.)
+    const bool awaiting_state = grant_ || last_state_step_ < 0;
+    bool plant_has_all = true;
     if (grant_) {
-      plant_has_all = true;
       auto sc = steps_.find(last_state_step_);
       for (const auto& src : grant_->sources)
-        if (src.kind == wire::SourceKind::Controller)
-          plant_has_all = plant_has_all && sc != steps_.end() ? sc->second.received.count(src.controller) > 0 : plant_has_all;
+        if (src.kind == wire::SourceKind::Controller && sc != steps_.end() && !sc->second.received.count(src.controller))
+          plant_has_all = false;
     }
-    if ((grant_ || last_state_step_ < 0) && plant_has_all && now > plant_deadline_s_) {
+    if (awaiting_state && plant_has_all && now > plant_deadline_s_) {
       const int64_t k = last_state_step_ + 1;
       json record = {{"participant", kPlantId}, {"kind", "timeout"}, {"step", k}, {"policy", "abort"},
                      {"detail", "no state for step " + std::to_string(k)}, {"wall_time_s", now - started_s_}};

@@ -97,6 +97,27 @@ h.check(code == 2 and s and s["faults"] and s["faults"][0]["participant"] == "at
         and s["faults"][0]["kind"] == "timeout", "SIGSTOP of attitude_pd: fault, named", s and s["faults"])
 h.check(dt < 2.0, "SIGSTOP: detected and summarised %.2f s after the signal (< 2 s)" % dt)
 
+# A dead plant is named too, and the recording up to that point is kept.
+code, s, dt, out = kill_mid_run("plant_killed", scenario_with("plant_killed", joints="hold", wheels="hold"), "plant")
+h.check(code == 2 and s and s["end_reason"] == "fault" and s["faults"] and s["faults"][-1]["participant"] == "plant",
+        "SIGKILL of the plant: the run ends `fault`, naming the plant", s and s["faults"])
+names, rows = h.read_state(os.path.join(d, "plant_killed"))
+h.check(len(rows) == s["steps"] + 1 and len(rows) >= 800, "plant killed: state.csv kept up to the last step (%d rows)" % len(rows))
+
+# A dead orchestrator: the launcher names it, stops the rest, and the recording so far is kept.
+out_dir = os.path.join(d, "orchestrator_killed")
+p, rid = h.start_run(scenario_with("orchestrator_killed"), out_dir, tag="orchk")
+h.wait_rows(out_dir, 800)
+orch = subprocess.run(["pgrep", "-f", "--", "ffsr-orchestrator .*--run-id " + rid], stdout=subprocess.PIPE, text=True).stdout.split()
+h.kill_quietly(int(orch[0]))
+t0 = time.time()
+stdout, stderr = p.communicate(timeout=60)
+h.check(p.returncode != 0 and "orchestrator" in stderr, "orchestrator killed: the launcher fails and names it (%.1f s)" % (time.time() - t0),
+        stdout + stderr)
+h.check(h.state_rows(out_dir) >= 800, "orchestrator killed: state.csv keeps the recorded rows (%d)" % h.state_rows(out_dir))
+left = subprocess.run(["pgrep", "-f", "--", "--run-id " + rid], stdout=subprocess.PIPE, text=True).stdout.split()
+h.check(not left, "orchestrator killed: no process of the run is left (%s)" % left)
+
 # A misbehaving controller: non-finite torques are never applied; the sender is named.
 rid = h.run_id("nan")
 out_dir = os.path.join(d, "nan")
