@@ -173,8 +173,14 @@ void OrchestratorNode::handle_state(wire::StateMsg& state) {
   sc.have_state = true;
   sc.assignment = state.assignment;
   sc.deadline_s = wall_seconds() + scenario_.runtime.step_timeout_s;
-  for (const auto& [id, cmd] : sc.received)  // early arrivals that had no state to be judged by
-    if (!expected_at(sc, id)) reject(id, k, "command from a controller not assigned at step " + std::to_string(k));
+  for (auto it = sc.received.begin(); it != sc.received.end();) {  // early arrivals, judged now
+    if (expected_at(sc, it->first)) {
+      ++it;
+      continue;
+    }
+    reject(it->first, k, "command from a controller not assigned at step " + std::to_string(k));
+    it = sc.received.erase(it);
+  }
 
   const PhaseMachine::Decision d = phases_.evaluate(k, state.plant);
   if (d.switched) {
