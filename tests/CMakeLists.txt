@@ -22,3 +22,22 @@ endforeach()
 # A misbehaving participant the integration tests use.
 add_executable(ffsr-rogue tools/ffsr_rogue.cpp)
 target_link_libraries(ffsr-rogue PRIVATE ffsr_wire)
+
+# A telemetry client built against another DDS vendor (Fast DDS, types from fastddsgen): the
+# interoperability test. scripts/setup.sh installs both; without them the test fails loudly.
+find_package(fastrtps QUIET)
+find_program(FASTDDSGEN fastddsgen)
+if(fastrtps_FOUND AND FASTDDSGEN)
+  set(FASTDDS_GEN ${CMAKE_CURRENT_BINARY_DIR}/fastdds_gen)
+  add_custom_command(
+    OUTPUT ${FASTDDS_GEN}/ffsr.cxx ${FASTDDS_GEN}/ffsrPubSubTypes.cxx
+    COMMAND ${CMAKE_COMMAND} -E make_directory ${FASTDDS_GEN}
+    COMMAND ${FASTDDSGEN} -cs -replace -d ${FASTDDS_GEN} ${CMAKE_SOURCE_DIR}/idl/ffsr.idl
+    DEPENDS ${CMAKE_SOURCE_DIR}/idl/ffsr.idl
+    COMMENT "fastddsgen idl/ffsr.idl")
+  add_executable(ffsr-fastdds-listener interop/fastdds_state_listener.cpp ${FASTDDS_GEN}/ffsr.cxx
+                                       ${FASTDDS_GEN}/ffsrPubSubTypes.cxx)
+  target_include_directories(ffsr-fastdds-listener PRIVATE ${FASTDDS_GEN})
+  target_link_libraries(ffsr-fastdds-listener PRIVATE fastrtps fastcdr)
+  target_compile_options(ffsr-fastdds-listener PRIVATE -w)
+endif()
