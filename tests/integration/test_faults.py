@@ -97,6 +97,19 @@ h.check(code == 2 and s and s["faults"] and s["faults"][0]["participant"] == "at
         and s["faults"][0]["kind"] == "timeout", "SIGSTOP of attitude_pd: fault, named", s and s["faults"])
 h.check(dt < 2.0, "SIGSTOP: detected and summarised %.2f s after the signal (< 2 s)" % dt)
 
+# --debug: no wall-clock timeouts, so a controller may sit in a debugger (here: stopped for 2 s).
+out_dir = os.path.join(d, "debug")
+p, rid = h.start_run(scenario_with("debug"), out_dir, "--debug", tag="dbg")
+pid = h.pid_of(out_dir, "joint_pd")
+h.wait_rows(out_dir, 500)
+os.kill(pid, signal.SIGSTOP)
+time.sleep(2.0)
+os.kill(pid, signal.SIGCONT)
+stdout, stderr = p.communicate(timeout=120)
+s = h.read_summary(out_dir)
+h.check(p.returncode == 0 and s["end_reason"] == "completed" and s["faults"] == [],
+        "--debug: a controller stopped for 2 s (4x the step timeout) is no fault; the run completes", s and s["faults"])
+
 # A dead plant is named too, and the recording up to that point is kept.
 code, s, dt, out = kill_mid_run("plant_killed", scenario_with("plant_killed", joints="hold", wheels="hold"), "plant")
 h.check(code == 2 and s and s["end_reason"] == "fault" and s["faults"] and s["faults"][-1]["participant"] == "plant",
