@@ -1,7 +1,9 @@
-// The Simbody plant: the free-floating three-link space robot of the thesis (Table 4.1,
-// spec 04 §1.3): a free base (body 0), reaction wheels pinned at the base CM, and a serial
-// arm of pin joints. No gravity, no external forces: linear and angular momentum are
-// conserved, and the only inputs are the joint and wheel motor torques.
+// The Simbody plant: the free-floating space robot of the thesis (Table 4.1, spec 04 §1.3;
+// Tables 5.1/5.4): a free base (body 0), reaction wheels pinned at the base CM, and a serial
+// arm of pin joints; and, for Chapter 5, an optional free-floating target that the
+// end-effector tip touches (spec 05 §2.4) and that the rigid connection merges into the last
+// link (spec 05 §7). No gravity. Without a disturbance the only external action is none:
+// linear and angular momentum are conserved; the contact forces are internal.
 //
 // Never `using namespace SimTK;`: SimTK's catch-all comparison operators break Eigen
 // templates elsewhere in the project, so every Simbody name is spelled SimTK::.
@@ -34,12 +36,18 @@ namespace ffsr {
 
 namespace {
 
-/// Fraction of the base mass lent to a massless wheel (see Impl::build).
+/// Fraction of the base mass lent to a massless wheel (see World::build).
 constexpr double kBorrowedWheelMass = 1e-9;
+constexpr double kTwoPi = 6.283185307179586476925;
 
 SimTK::Vec3 to_vec3(const Vec3& v) { return SimTK::Vec3(v[0], v[1], v[2]); }
 
 std::array<double, 3> to_array(const SimTK::Vec3& v) { return {v[0], v[1], v[2]}; }
+
+std::array<double, 4> to_quaternion(const SimTK::Rotation& R) {
+  const SimTK::Quaternion q = R.convertRotationToQuaternion();  // w >= 0
+  return {q[0], q[1], q[2], q[3]};
+}
 
 /// A rotation whose Z axis is `axis` (given in the frame the rotation is expressed in).
 /// A Pin mobilizer always turns about the Z axis of its F and M frames, so this is how a
@@ -50,7 +58,7 @@ SimTK::Rotation z_onto(const Vec3& axis, const std::string& what) {
   return SimTK::Rotation(SimTK::UnitVec3(a), SimTK::ZAxis);
 }
 
-/// Base attitude ᵃA_0 from [roll, pitch, yaw] = [a, b, c] about base x, y, z (spec 04 §1.4).
+/// Attitude ᵃA from [roll, pitch, yaw] = [a, b, c] about body x, y, z (spec 04 §1.4).
 SimTK::Rotation base_attitude(const Vec3& abc, const std::string& sequence) {
   const SimTK::Rotation Rx(abc[0], SimTK::XAxis), Ry(abc[1], SimTK::YAxis), Rz(abc[2], SimTK::ZAxis);
   if (sequence == "XYZ") return Rx * Ry * Rz;  // intrinsic X-Y'-Z'' (the spec's default)
@@ -76,69 +84,164 @@ void check_size(const std::vector<double>& v, std::size_t n, const char* what) {
                                 std::to_string(v.size()));
 }
 
+/// The contact between the end-effector tip and the target at one instant (spec 05 §2.4).
+struct ContactEval {
+  SimTK::Vec3 force_on_target{0};    // thesis aF_e, applied at the tip's location
+  SimTK::Vec3 torque_on_target{0};   // friction couple on the target (the EE feels the opposite)
+  SimTK::Vec3 tip{0};                // where the force acts, ground
+  double normal_force = 0;           // f_n, negative = pushing
+  double penetration = 0;            // tip depth below the surface (negative: a gap)
+  double insertion = 0;              // screw h
+  double rotation = 0;               // screw dtheta
+  double rotation_rate = 0;          // screw dtheta'
+  double potential_energy = 0;
+};
+
+/// The thesis's contact laws as a Simbody force element: the unilateral spring (5.19)-(5.23)
+/// and the threaded screw (5.52)-(5.56). The force acts on the target at the point coincident
+/// with the tip, and its reaction on the tip, so the pair is collinear and the momentum
+/// stays exactly conserved (the thesis applies it at ta_t; they differ by the tip's offset
+/// from that point, of the order of the tracking error). The screw's relative rotation
+/// dtheta is a continuous state variable (a Z of the force subsystem), integrated with q, u.
+class ContactForceImpl : public SimTK::Force::Custom::Implementation {
+ public:
+  ContactForceImpl(const SimTK::GeneralForceSubsystem& forces, const SimTK::MobilizedBody& link,
+                   const SimTK::Vec3& tip_station, const SimTK::MobilizedBody& target, const TargetSpec& spec)
+      : forces_(forces), link_(link), tip_(tip_station), target_(target), spec_(spec.contact),
+        a_t_(to_vec3(spec.grapple_point_m)), u_n_(to_vec3(spec.surface_normal)) {}
+
+  bool is_screw() const { return spec_.model == ContactSpec::Model::Screw; }
+
+  void realizeTopology(SimTK::State& state) const override {
+    if (is_screw()) z_ = state.allocateZ(forces_.getMySubsystemIndex(), SimTK::Vector(1, 0.0));
+  }
+  void realizeVelocity(const SimTK::State& state) const override {
+    if (is_screw()) state.updZDot(forces_.getMySubsystemIndex())[z_] = rotation_rate(state);
+  }
+
+  /// (5.52) integrated: dtheta' = u_n . (tR_a w_e - tw_t), the screw's rate about its axis
+  /// relative to the nut.
+  double rotation_rate(const SimTK::State& s) const {
+    const SimTK::Vec3 n_G = target_.getBodyRotation(s) * u_n_;
+    return SimTK::dot(n_G, link_.getBodyAngularVelocity(s) - target_.getBodyAngularVelocity(s));
+  }
+
+  /// Needs Stage::Position (spring) or Stage::Velocity (screw).
+  ContactEval eval(const SimTK::State& s) const {
+    ContactEval e;
+    const SimTK::Rotation& R = target_.getBodyRotation(s);
+    const SimTK::Vec3 n_G = R * u_n_;
+    const SimTK::Vec3 r_tf = target_.getBodyOriginLocation(s) + R * a_t_;
+    e.tip = link_.findStationLocationInGround(s, tip_);
+    // (5.20)-(5.22): delta = u_n . tR_a (r_e - r_tf); positive outside the surface.
+    const double delta = SimTK::dot(n_G, e.tip - r_tf);
+    e.penetration = -delta;
+    const double k = spec_.stiffness_N_m;
+    if (is_screw()) {
+      // (5.53) h = dtheta p / 2 pi. (5.54)-(5.55) as printed give delta = h - (tx_t - tx_e),
+      // which never vanishes for a screw that follows its thread; the consistent form (spec
+      // 05 §2.4.2) is f_n = k [(tx_t - tx_e) + h] = -k (s - h), s = -delta the tip depth:
+      // the spring is compressed by how far the tip is ahead of the thread. Threads engaged:
+      // bilateral.
+      e.rotation = s.getZ(forces_.getMySubsystemIndex())[z_];
+      e.rotation_rate = rotation_rate(s);
+      e.insertion = e.rotation * spec_.pitch_m / kTwoPi;
+      // The thread holds only while the screw is in the hole: its tip on or below the
+      // surface (or already advanced into the thread), within the hole's radius of its axis.
+      const SimTK::Vec3 offset = e.tip - r_tf;
+      const double lateral = (offset - SimTK::dot(offset, n_G) * n_G).norm();
+      if (lateral > 0.5 * spec_.screw_diameter_m || (delta > 0 && e.insertion <= 0)) return e;
+      e.normal_force = k * (delta + e.insertion);
+      e.potential_energy = 0.5 * k * (delta + e.insertion) * (delta + e.insertion);
+      // (5.56) T_e = c d F_e: magnitude k_t |f_n| about the screw axis, opposing the relative
+      // rotation on the screw and dragging the nut along; sgn() is regularised linearly
+      // inside +-friction_rate_band_rad_s so the integrator sees a continuous law.
+      const double kt = spec_.friction_coefficient * spec_.screw_diameter_m;
+      const double x = e.rotation_rate / spec_.friction_rate_band_rad_s;
+      const double sgn = x > 1 ? 1.0 : (x < -1 ? -1.0 : x);
+      e.torque_on_target = kt * std::abs(e.normal_force) * sgn * n_G;
+    } else {
+      // (5.19), (5.23): f_n = k_delta delta, only while the tip pushes (seed L7596-7600).
+      e.normal_force = k * std::min(delta, 0.0);
+      e.potential_energy = 0.5 * k * std::min(delta, 0.0) * std::min(delta, 0.0);
+    }
+    e.force_on_target = e.normal_force * n_G;  // (5.23) tF_e = u_n f_n
+    return e;
+  }
+
+  void calcForce(const SimTK::State& s, SimTK::Vector_<SimTK::SpatialVec>& body_forces,
+                 SimTK::Vector_<SimTK::Vec3>&, SimTK::Vector&) const override {
+    const ContactEval e = eval(s);
+    if (e.normal_force == 0 && e.torque_on_target.norm() == 0) return;
+    const SimTK::Vec3 on_target = ~target_.getBodyTransform(s) * e.tip;  // tip location, target frame
+    target_.applyForceToBodyPoint(s, on_target, e.force_on_target, body_forces);
+    link_.applyForceToBodyPoint(s, tip_, -e.force_on_target, body_forces);
+    target_.applyBodyTorque(s, e.torque_on_target, body_forces);
+    link_.applyBodyTorque(s, -e.torque_on_target, body_forces);
+  }
+  SimTK::Real calcPotentialEnergy(const SimTK::State& s) const override { return eval(s).potential_energy; }
+  bool dependsOnlyOnPositions() const override { return !is_screw(); }
+
+ private:
+  const SimTK::GeneralForceSubsystem& forces_;
+  SimTK::MobilizedBody link_;
+  SimTK::Vec3 tip_;
+  SimTK::MobilizedBody target_;
+  ContactSpec spec_;
+  SimTK::Vec3 a_t_, u_n_;
+  mutable SimTK::ZIndex z_;
+};
+
+/// What the last link carries after the rigid connection: the target's mass properties in the
+/// link frame, and where the target frame sits on the link.
+struct Payload {
+  SimTK::MassProperties mass_properties;  // about the link origin, link frame
+  SimTK::Transform X_LT;                  // target frame in the link frame
+};
+
 }  // namespace
 
-struct PlantModel::Impl {
-  // Declaration order is construction order: every subsystem refers to `system`, the
-  // force elements to `matter`, and the integrator (declared last, destroyed first) to all.
+/// One multibody system and its handles. Rebuilt once, at the rigid connection.
+struct World {
   SimTK::MultibodySystem system;
   SimTK::SimbodyMatterSubsystem matter{system};
   SimTK::GeneralForceSubsystem forces{system};
   // The motor torques: one mobility force per joint and wheel, held in the State as a
   // discrete variable, so changing it between steps needs no re-initialisation.
   SimTK::Force::DiscreteForces motors{forces, matter};
+  std::unique_ptr<SimTK::GeneralContactSubsystem> contacts;    // hunt_crossley only
+  std::unique_ptr<SimTK::HuntCrossleyForce> hunt_crossley;
 
   SimTK::MobilizedBody::Free base;
   std::vector<SimTK::MobilizedBody::Pin> wheels;
   std::vector<SimTK::MobilizedBody::Pin> links;
   SimTK::Vec3 ee_station;  // on the last link: a_n + b_n, link frame
 
-  std::vector<WheelSpec> wheel_specs;
-  std::vector<LinkSpec> link_specs;
+  // The target: its own free body before the weld, part of the last link after it.
+  const TargetSpec* target_spec = nullptr;
+  bool target_body = false;
+  SimTK::MobilizedBody::Free target;
+  const ContactForceImpl* contact = nullptr;  // spring / screw (owned by the force subsystem)
+  bool merged = false;
+  SimTK::Transform X_LT;   // merged: the target frame in the last link's frame
 
-  std::unique_ptr<SimTK::Integrator> integrator;
+  World(const RobotSpec& robot, const TargetSpec* target, const Payload* payload, const Vec3& disturbance);
 
-  // Torques (after limits) and flags: `pending` were set by set_torques() and act over the
-  // step in progress; `applied` are those of the step that ended at the current instant.
-  struct Applied {
-    std::vector<double> joint_torque, wheel_torque;
-    std::vector<uint8_t> joint_sat, wheel_sat, wheel_speed_sat;
-  };
-  Applied pending, applied;
-
-  explicit Impl(const Scenario& scenario);
-  void build(const RobotSpec& robot);
-  SimTK::State initial_state(const InitialState& init);
-  void set_motor_forces(SimTK::State& state, const std::vector<double>& joint_torque,
-                        const std::vector<double>& wheel_torque) const;
+  const SimTK::MobilizedBody::Pin& last() const { return links.back(); }
+  SimTK::Transform target_transform(const SimTK::State& s) const {
+    return merged ? last().getBodyTransform(s) * X_LT : target.getBodyTransform(s);
+  }
+  SimTK::Vec3 target_angular_velocity(const SimTK::State& s) const {
+    return merged ? last().getBodyAngularVelocity(s) : target.getBodyAngularVelocity(s);
+  }
+  /// Velocity of a point fixed on the target, given in the target frame.
+  SimTK::Vec3 target_station_velocity(const SimTK::State& s, const SimTK::Vec3& p_T) const {
+    return merged ? last().findStationVelocityInGround(s, X_LT * p_T) : target.findStationVelocityInGround(s, p_T);
+  }
+  ContactEval contact_eval(const SimTK::State& s) const;
 };
 
-PlantModel::Impl::Impl(const Scenario& scenario)
-    : wheel_specs(scenario.robot.wheels), link_specs(scenario.robot.links) {
-  if (scenario.robot.links.empty()) throw std::invalid_argument("robot.links: expected at least one link");
-  build(scenario.robot);
-
-  const SimTK::State state = initial_state(scenario.initial);
-
-  integrator.reset(make_integrator(system, scenario.plant.integrator));
-  integrator->setAccuracy(scenario.plant.accuracy);
-  if (scenario.plant.fixed_step_s > 0) integrator->setFixedStepSize(scenario.plant.fixed_step_s);
-  // No interpolation: every state we report is a real integration point, exactly at the
-  // requested time, and the torques change exactly at step boundaries.
-  integrator->setAllowInterpolation(false);
-  integrator->initialize(state);
-
-  const std::size_t n = links.size(), w = wheels.size();
-  for (Applied* a : {&pending, &applied}) {
-    a->joint_torque.assign(n, 0.0);
-    a->wheel_torque.assign(w, 0.0);
-    a->joint_sat.assign(n, 0);
-    a->wheel_sat.assign(w, 0);
-    a->wheel_speed_sat.assign(w, 0);
-  }
-}
-
-void PlantModel::Impl::build(const RobotSpec& robot) {
+World::World(const RobotSpec& robot, const TargetSpec* target_spec_in, const Payload* payload, const Vec3& disturbance) {
   // No Force::Gravity: the robot is in free fall (thesis assumption 5, zero potential energy).
 
   // ---- Base (body 0): Free mobilizer from Ground; body frame origin at the base CM, so
@@ -191,50 +294,187 @@ void PlantModel::Impl::build(const RobotSpec& robot) {
     const SimTK::Vec3 b_i = to_vec3(ls.distal_from_com_m);  // CM -> joint i+1 (or the EE)
     // Simbody wants the inertia about the body origin (joint i), so shift the central one.
     const SimTK::Inertia I_origin = SimTK::Inertia(to_vec3(ls.inertia_kgm2)).shiftFromMassCenter(a_i, ls.mass_kg);
-    const SimTK::Body::Rigid link_body(SimTK::MassProperties(ls.mass_kg, a_i, I_origin));
+    SimTK::MassProperties mp(ls.mass_kg, a_i, I_origin);
+    if (payload && i + 1 == robot.links.size()) {
+      // The rigid connection: link n and the target as one body (spec 05 §4, (5.49)).
+      const SimTK::MassProperties& t = payload->mass_properties;
+      const double m = ls.mass_kg + t.getMass();
+      const SimTK::Vec3 com = (ls.mass_kg * a_i + t.getMass() * t.getMassCenter()) / m;
+      mp = SimTK::MassProperties(m, com, I_origin + t.getInertia());
+    }
+    const SimTK::Body::Rigid link_body(mp);
     links.emplace_back(parent, SimTK::Transform(R, joint_in_parent), link_body, SimTK::Transform(R, SimTK::Vec3(0)));
     parent = links.back();
     joint_in_parent = a_i + b_i;  // thesis l_i = a_i + b_i, in link i's frame
   }
   ee_station = joint_in_parent;  // last link: a_n + b_n is the end-effector
 
+  target_spec = target_spec_in;
+  if (payload) {
+    merged = true;
+    X_LT = payload->X_LT;
+  } else if (target_spec) {
+    // ---- The target: a Free body from Ground, its frame at its CM along its principal axes.
+    target_body = true;
+    const SimTK::Body::Rigid target_rigid(SimTK::MassProperties(target_spec->mass_kg, SimTK::Vec3(0),
+                                                                SimTK::Inertia(to_vec3(target_spec->inertia_kgm2))));
+    target = SimTK::MobilizedBody::Free(matter.Ground(), SimTK::Transform(), target_rigid, SimTK::Transform());
+    const ContactSpec& c = target_spec->contact;
+    if (c.model == ContactSpec::Model::HuntCrossley) {
+      // Simbody's compliant contact: a sphere on the last link whose foremost point is the
+      // tip, against a half-space filling the target behind its contact face (Simbody's
+      // HalfSpace occupies x > 0 of its frame, so its x axis is -u_n). Both surfaces get the
+      // same stiffness and dissipation and no friction; Simbody combines two equal
+      // stiffnesses k into 2^-3/2 k: f = 4/3 k_eff sqrt(R) d^1.5 (1 + 1.5 c d').
+      contacts = std::make_unique<SimTK::GeneralContactSubsystem>(system);
+      const SimTK::ContactSetIndex set = contacts->createContactSet();
+      const SimTK::Vec3 out = to_vec3(robot.links.back().distal_from_com_m).normalize();
+      contacts->addBody(set, last(), SimTK::ContactGeometry::Sphere(c.tip_radius_m),
+                        SimTK::Transform(ee_station - c.tip_radius_m * out));
+      const SimTK::Vec3 n = to_vec3(target_spec->surface_normal);
+      contacts->addBody(set, target, SimTK::ContactGeometry::HalfSpace(),
+                        SimTK::Transform(SimTK::Rotation(SimTK::UnitVec3(-n), SimTK::XAxis),
+                                         to_vec3(target_spec->grapple_point_m)));
+      hunt_crossley = std::make_unique<SimTK::HuntCrossleyForce>(forces, *contacts, set);
+      for (int k = 0; k < 2; ++k)
+        hunt_crossley->setBodyParameters(SimTK::ContactSurfaceIndex(k), c.hc_stiffness_Pa, c.hc_dissipation_s_m, 0, 0, 0);
+    } else {
+      auto* impl = new ContactForceImpl(forces, last(), ee_station, target, *target_spec);
+      contact = impl;
+      SimTK::Force::Custom(forces, impl);  // the force subsystem owns impl
+    }
+  }
+  if (disturbance[0] != 0 || disturbance[1] != 0 || disturbance[2] != 0)
+    SimTK::Force::ConstantTorque(forces, base, to_vec3(disturbance));  // (thesis §5.5 item 5), ground frame
+
   system.realizeTopology();
 }
 
-SimTK::State PlantModel::Impl::initial_state(const InitialState& init) {
-  check_size(init.joint_angles_rad, links.size(), "initial.joint_angles_rad");
-  check_size(init.joint_rates_rad_s, links.size(), "initial.joint_rates_rad_s");
-  check_size(init.wheel_speeds_rad_s, wheels.size(), "initial.wheel_speeds_rad_s");
+ContactEval World::contact_eval(const SimTK::State& s_in) const {
+  if (!target_body) return ContactEval{};
+  if (contact) return contact->eval(s_in);
+  // Hunt-Crossley: read the element's own force on the target (it needs Stage::Dynamics: on a
+  // copy, so that the caller's state is left as it was).
+  SimTK::State copy = s_in;
+  system.realize(copy, SimTK::Stage::Dynamics);
+  const SimTK::State& s = copy;
+  ContactEval e;
+  SimTK::Vector_<SimTK::SpatialVec> body_forces(matter.getNumBodies(), SimTK::SpatialVec(SimTK::Vec3(0), SimTK::Vec3(0)));
+  SimTK::Vector_<SimTK::Vec3> particle_forces(0);
+  SimTK::Vector mobility_forces(s.getNU(), 0.0);
+  hunt_crossley->calcForceContribution(s, body_forces, particle_forces, mobility_forces);
+  const SimTK::SpatialVec& F = body_forces[target.getMobilizedBodyIndex()];
+  const SimTK::Rotation& R = target.getBodyRotation(s);
+  const SimTK::Vec3 n_G = R * to_vec3(target_spec->surface_normal);
+  const SimTK::Vec3 r_t = target.getBodyOriginLocation(s);
+  e.tip = last().findStationLocationInGround(s, ee_station);
+  e.penetration = -SimTK::dot(n_G, e.tip - (r_t + R * to_vec3(target_spec->grapple_point_m)));
+  e.force_on_target = F[1];
+  e.normal_force = SimTK::dot(n_G, F[1]);
+  e.torque_on_target = F[0] - SimTK::cross(e.tip - r_t, F[1]);  // about the tip: ~0 without friction
+  return e;
+}
 
-  SimTK::State state = system.getDefaultState();
+// ---------------------------------------------------------------------------------------
+
+struct PlantModel::Impl {
+  // Declaration order is destruction order reversed: the integrator (declared last,
+  // destroyed first) refers to the world.
+  Scenario scenario;  // copies: a rebuilt world needs the robot and target again
+  std::unique_ptr<World> world;
+  std::unique_ptr<SimTK::Integrator> integrator;
+
+  // Torques (after limits) and flags: `pending` were set by set_torques() and act over the
+  // step in progress; `applied` are those of the step that ended at the current instant.
+  struct Applied {
+    std::vector<double> joint_torque, wheel_torque;
+    std::vector<uint8_t> joint_sat, wheel_sat, wheel_speed_sat;
+  };
+  Applied pending, applied;
+  // The screw's insertion and rotation at the weld (they stop there).
+  double frozen_insertion = 0, frozen_rotation = 0;
+  double latch_held_s = -1;  // time the armed latch has been inside its envelope; < 0: not
+
+  explicit Impl(const Scenario& scenario);
+  SimTK::State initial_state(const InitialState& init);
+  void place_target(SimTK::State& state);
+  void set_motor_forces(SimTK::State& state, const std::vector<double>& joint_torque,
+                        const std::vector<double>& wheel_torque) const;
+  void start_integrator(const SimTK::State& state);
+};
+
+PlantModel::Impl::Impl(const Scenario& sc) : scenario(sc) {
+  if (scenario.robot.links.empty()) throw std::invalid_argument("robot.links: expected at least one link");
+  world = std::make_unique<World>(scenario.robot, scenario.target ? &*scenario.target : nullptr, nullptr,
+                                  scenario.plant.base_disturbance_torque_Nm);
+  start_integrator(initial_state(scenario.initial));
+
+  const std::size_t n = world->links.size(), w = world->wheels.size();
+  for (Applied* a : {&pending, &applied}) {
+    a->joint_torque.assign(n, 0.0);
+    a->wheel_torque.assign(w, 0.0);
+    a->joint_sat.assign(n, 0);
+    a->wheel_sat.assign(w, 0);
+    a->wheel_speed_sat.assign(w, 0);
+  }
+}
+
+void PlantModel::Impl::start_integrator(const SimTK::State& state) {
+  integrator.reset(make_integrator(world->system, scenario.plant.integrator));
+  integrator->setAccuracy(scenario.plant.accuracy);
+  if (scenario.plant.fixed_step_s > 0) integrator->setFixedStepSize(scenario.plant.fixed_step_s);
+  // No interpolation: every state we report is a real integration point, exactly at the
+  // requested time, and the torques change exactly at step boundaries.
+  integrator->setAllowInterpolation(false);
+  integrator->initialize(state);
+}
+
+SimTK::State PlantModel::Impl::initial_state(const InitialState& init) {
+  World& m = *world;
+  check_size(init.joint_angles_rad, m.links.size(), "initial.joint_angles_rad");
+  check_size(init.joint_rates_rad_s, m.links.size(), "initial.joint_rates_rad_s");
+  check_size(init.wheel_speeds_rad_s, m.wheels.size(), "initial.wheel_speeds_rad_s");
+
+  SimTK::State state = m.system.getDefaultState();
 
   // ---- Configuration. The base position is found below; wheel angles start at zero.
   const SimTK::Rotation R_GB = base_attitude(init.base_attitude_rad, init.euler_sequence);
-  base.setQToFitRotation(state, R_GB);
-  base.setQToFitTranslation(state, SimTK::Vec3(0));
-  for (std::size_t i = 0; i < links.size(); ++i) links[i].setAngle(state, init.joint_angles_rad[i]);
-  for (auto& wheel : wheels) wheel.setAngle(state, 0.0);
+  m.base.setQToFitRotation(state, R_GB);
+  m.base.setQToFitTranslation(state, SimTK::Vec3(0));
+  for (std::size_t i = 0; i < m.links.size(); ++i) m.links[i].setAngle(state, init.joint_angles_rad[i]);
+  for (auto& wheel : m.wheels) wheel.setAngle(state, 0.0);
 
-  // The inertial origin is the system CM at t = 0 (thesis Σ_I, r_g = 0). Every body hangs
-  // off the base, so translating the base by -r_g moves the whole system there.
-  system.realize(state, SimTK::Stage::Position);
-  const SimTK::Vec3 r_g = matter.calcSystemMassCenterLocationInGround(state);
-  base.setQToFitTranslation(state, -r_g);
+  if (m.target_body) {
+    place_target(state);
+  } else {
+    // The inertial origin is the system CM at t = 0 (thesis Σ_I, r_g = 0). Every body hangs
+    // off the base, so translating the base by -r_g moves the whole system there.
+    m.system.realize(state, SimTK::Stage::Position);
+    const SimTK::Vec3 r_g = m.matter.calcSystemMassCenterLocationInGround(state);
+    m.base.setQToFitTranslation(state, -r_g);
+  }
 
   // ---- Velocities: the joint and wheel rates are given; the base twist is either given or
   // solved for zero total momentum.
   state.updU() = 0;
-  for (std::size_t i = 0; i < links.size(); ++i) links[i].setRate(state, init.joint_rates_rad_s[i]);
-  for (std::size_t k = 0; k < wheels.size(); ++k) wheels[k].setRate(state, init.wheel_speeds_rad_s[k]);
+  for (std::size_t i = 0; i < m.links.size(); ++i) m.links[i].setRate(state, init.joint_rates_rad_s[i]);
+  for (std::size_t k = 0; k < m.wheels.size(); ++k) m.wheels[k].setRate(state, init.wheel_speeds_rad_s[k]);
+  if (m.target_body) {
+    const TargetSpec& t = *m.target_spec;
+    m.system.realize(state, SimTK::Stage::Position);
+    m.target.setUToFitAngularVelocity(state, m.target.getBodyRotation(state) * to_vec3(t.angular_velocity_rad_s));
+    m.target.setUToFitLinearVelocity(state, to_vec3(t.linear_velocity_m_s));
+  }
 
   if (init.zero_total_momentum) {
     // Momentum about the origin is linear in the generalized speeds: h = h(u_rel) + A u_base,
     // with u_base the Free mobilizer's 6 speeds. Build A column by column by probing with
     // unit base speeds (all other speeds zero), then solve A u_base = -h(u_rel). A is the
     // locked system's spatial inertia about the origin, mapped to the base twist (ω_0 and
-    // the base CM velocity): invertible whenever the system has mass and inertia.
-    system.realize(state, SimTK::Stage::Velocity);
-    const SimTK::SpatialVec h_rel = matter.calcSystemMomentumAboutGroundOrigin(state);
+    // the base CM velocity): invertible whenever the system has mass and inertia. With a
+    // target, h includes the target's momentum: the robot's base takes it up.
+    m.system.realize(state, SimTK::Stage::Velocity);
+    const SimTK::SpatialVec h_rel = m.matter.calcSystemMomentumAboutGroundOrigin(state);
     Eigen::Matrix<double, 6, 6> A;
     Eigen::Matrix<double, 6, 1> rhs;
     SimTK::State probe = state;
@@ -242,9 +482,9 @@ SimTK::State PlantModel::Impl::initial_state(const InitialState& init) {
       probe.updU() = 0;
       SimTK::Vec6 u(0);
       u[c] = 1;
-      base.setU(probe, u);
-      system.realize(probe, SimTK::Stage::Velocity);
-      const SimTK::SpatialVec h = matter.calcSystemMomentumAboutGroundOrigin(probe);
+      m.base.setU(probe, u);
+      m.system.realize(probe, SimTK::Stage::Velocity);
+      const SimTK::SpatialVec h = m.matter.calcSystemMomentumAboutGroundOrigin(probe);
       for (int r = 0; r < 3; ++r) {
         A(r, c) = h[0][r];
         A(r + 3, c) = h[1][r];
@@ -257,17 +497,43 @@ SimTK::State PlantModel::Impl::initial_state(const InitialState& init) {
     const Eigen::Matrix<double, 6, 1> x = A.fullPivLu().solve(rhs);
     SimTK::Vec6 u_base;
     for (int c = 0; c < 6; ++c) u_base[c] = x(c);
-    base.setU(state, u_base);
+    m.base.setU(state, u_base);
   } else {
     // The scenario gives ω_0 in the base frame; the Free mobilizer wants it in Ground.
-    base.setUToFitAngularVelocity(state, R_GB * to_vec3(init.base_angular_velocity_rad_s));
-    base.setUToFitLinearVelocity(state, to_vec3(init.base_linear_velocity_m_s));
+    m.base.setUToFitAngularVelocity(state, R_GB * to_vec3(init.base_angular_velocity_rad_s));
+    m.base.setUToFitLinearVelocity(state, to_vec3(init.base_linear_velocity_m_s));
   }
 
   // Zero motor torques until the first set_torques().
-  set_motor_forces(state, std::vector<double>(links.size(), 0.0), std::vector<double>(wheels.size(), 0.0));
-  system.realize(state, SimTK::Stage::Velocity);
+  set_motor_forces(state, std::vector<double>(m.links.size(), 0.0), std::vector<double>(m.wheels.size(), 0.0));
+  m.system.realize(state, SimTK::Stage::Velocity);
   return state;
+}
+
+void PlantModel::Impl::place_target(SimTK::State& state) {
+  // The robot sits with its base CM at the origin. Place the target beside it (at the tip,
+  // or at position_m from the robot's CM), then move both so that the CM of robot and target
+  // is the origin (thesis Σa, seed L6104-6110).
+  World& m = *world;
+  const TargetSpec& t = *m.target_spec;
+  const SimTK::Rotation R_GT = base_attitude(t.attitude_rad, scenario.initial.euler_sequence);
+  m.target.setQToFitRotation(state, R_GT);
+  m.target.setQToFitTranslation(state, SimTK::Vec3(0));
+  m.system.realize(state, SimTK::Stage::Position);
+  const double m_total = m.matter.calcSystemMass(state);
+  const double m_robot = m_total - t.mass_kg;
+  // The target is at the origin now, so it adds nothing to the CM sum.
+  const SimTK::Vec3 r_robot = m.matter.calcSystemMassCenterLocationInGround(state) * (m_total / m_robot);
+  SimTK::Vec3 r_t;
+  if (t.grapple_at_end_effector) {
+    const SimTK::Vec3 r_e = m.last().findStationLocationInGround(state, m.ee_station);
+    r_t = r_e - R_GT * to_vec3(t.grapple_point_m);  // Assumption 6: the tip is at the grapple point
+  } else {
+    r_t = r_robot + to_vec3(t.position_m);
+  }
+  const SimTK::Vec3 r_c = (m_robot * r_robot + t.mass_kg * r_t) / m_total;
+  m.base.setQToFitTranslation(state, -r_c);
+  m.target.setQToFitTranslation(state, r_t - r_c);
 }
 
 void PlantModel::Impl::set_motor_forces(SimTK::State& state, const std::vector<double>& joint_torque,
@@ -275,10 +541,11 @@ void PlantModel::Impl::set_motor_forces(SimTK::State& state, const std::vector<d
   // A mobility force on a Pin is a torque on the child about the pin axis and the opposite
   // torque on the parent: exactly a joint motor (link i vs. link i-1) or a wheel motor
   // (wheel vs. base).
-  for (std::size_t i = 0; i < links.size(); ++i)
-    motors.setOneMobilityForce(state, links[i], SimTK::MobilizerUIndex(0), joint_torque[i]);
-  for (std::size_t k = 0; k < wheels.size(); ++k)
-    motors.setOneMobilityForce(state, wheels[k], SimTK::MobilizerUIndex(0), wheel_torque[k]);
+  const World& m = *world;
+  for (std::size_t i = 0; i < m.links.size(); ++i)
+    m.motors.setOneMobilityForce(state, m.links[i], SimTK::MobilizerUIndex(0), joint_torque[i]);
+  for (std::size_t k = 0; k < m.wheels.size(); ++k)
+    m.motors.setOneMobilityForce(state, m.wheels[k], SimTK::MobilizerUIndex(0), wheel_torque[k]);
 }
 
 // ---------------------------------------------------------------------------------------
@@ -289,8 +556,9 @@ PlantModel::~PlantModel() = default;
 
 void PlantModel::set_torques(const std::vector<double>& joint_torque_Nm, const std::vector<double>& wheel_torque_Nm) {
   Impl& m = *impl_;
-  check_size(joint_torque_Nm, m.links.size(), "joint torques");
-  check_size(wheel_torque_Nm, m.wheels.size(), "wheel torques");
+  const World& w = *m.world;
+  check_size(joint_torque_Nm, w.links.size(), "joint torques");
+  check_size(wheel_torque_Nm, w.wheels.size(), "wheel torques");
 
   // Changes go to the integrator's advanced state (= its current state, no interpolation).
   // The DiscreteForces variable invalidates Stage::Dynamics, so the next step recomputes
@@ -298,9 +566,9 @@ void PlantModel::set_torques(const std::vector<double>& joint_torque_Nm, const s
   SimTK::State& state = m.integrator->updAdvancedState();
   Impl::Applied& p = m.pending;
 
-  for (std::size_t i = 0; i < m.links.size(); ++i) {
+  for (std::size_t i = 0; i < w.links.size(); ++i) {
     double tau = joint_torque_Nm[i];
-    const double limit = m.link_specs[i].torque_limit_Nm;
+    const double limit = m.scenario.robot.links[i].torque_limit_Nm;
     p.joint_sat[i] = 0;
     if (limit > 0 && std::abs(tau) > limit) {
       tau = std::copysign(limit, tau);
@@ -309,9 +577,9 @@ void PlantModel::set_torques(const std::vector<double>& joint_torque_Nm, const s
     p.joint_torque[i] = tau;
   }
 
-  for (std::size_t k = 0; k < m.wheels.size(); ++k) {
+  for (std::size_t k = 0; k < w.wheels.size(); ++k) {
     double tau = wheel_torque_Nm[k];
-    const WheelSpec& ws = m.wheel_specs[k];
+    const WheelSpec& ws = m.scenario.robot.wheels[k];
     p.wheel_sat[k] = 0;
     p.wheel_speed_sat[k] = 0;
     if (ws.torque_limit_Nm > 0 && std::abs(tau) > ws.torque_limit_Nm) {
@@ -319,7 +587,7 @@ void PlantModel::set_torques(const std::vector<double>& joint_torque_Nm, const s
       p.wheel_sat[k] = 1;
     }
     // At the speed limit the motor may brake the wheel but not spin it up further.
-    const double speed = m.wheels[k].getRate(state);
+    const double speed = w.wheels[k].getRate(state);
     if (ws.speed_limit_rad_s > 0 && std::abs(speed) >= ws.speed_limit_rad_s && tau * speed > 0) {
       tau = 0;
       p.wheel_speed_sat[k] = 1;
@@ -351,41 +619,44 @@ double PlantModel::time_s() const { return impl_->integrator->getTime(); }
 
 PlantSnapshot PlantModel::snapshot() const {
   const Impl& m = *impl_;
+  const World& w = *m.world;
   const SimTK::State& state = m.integrator->getState();
   // Realizing only fills the state's cache; it leaves the trajectory untouched.
-  m.system.realize(state, SimTK::Stage::Velocity);
+  w.system.realize(state, SimTK::Stage::Velocity);
 
   PlantSnapshot s;
   // The Free mobilizer's quaternion (w, x, y, z), read from q rather than recomputed from
   // the rotation matrix, so its sign stays continuous in time. q is not guaranteed unit.
-  const SimTK::Vec7& q = m.base.getQ(state);
+  const SimTK::Vec7& q = w.base.getQ(state);
   const double qn = std::sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
   s.base_quaternion = {q[0] / qn, q[1] / qn, q[2] / qn, q[3] / qn};
-  s.base_position_m = to_array(m.base.getBodyOriginLocation(state));
-  s.base_angular_velocity_rad_s = to_array(m.base.getBodyAngularVelocity(state));
-  s.base_linear_velocity_m_s = to_array(m.base.getBodyOriginVelocity(state));
+  s.base_position_m = to_array(w.base.getBodyOriginLocation(state));
+  s.base_angular_velocity_rad_s = to_array(w.base.getBodyAngularVelocity(state));
+  s.base_linear_velocity_m_s = to_array(w.base.getBodyOriginVelocity(state));
 
-  for (const auto& link : m.links) {
+  for (const auto& link : w.links) {
     s.joint_angles_rad.push_back(link.getAngle(state));
     s.joint_rates_rad_s.push_back(link.getRate(state));
   }
-  for (const auto& wheel : m.wheels) {
+  for (const auto& wheel : w.wheels) {
     s.wheel_angles_rad.push_back(wheel.getAngle(state));
     s.wheel_speeds_rad_s.push_back(wheel.getRate(state));
   }
 
-  const SimTK::MobilizedBody::Pin& last = m.links.back();
-  s.end_effector_position_m = to_array(last.findStationLocationInGround(state, m.ee_station));
-  s.end_effector_velocity_m_s = to_array(last.findStationVelocityInGround(state, m.ee_station));
+  const SimTK::MobilizedBody::Pin& last = w.last();
+  s.end_effector_position_m = to_array(last.findStationLocationInGround(state, w.ee_station));
+  s.end_effector_velocity_m_s = to_array(last.findStationVelocityInGround(state, w.ee_station));
+  s.end_effector_quaternion = to_quaternion(last.getBodyRotation(state));
+  s.end_effector_angular_velocity_rad_s = to_array(last.getBodyAngularVelocity(state));
 
-  const SimTK::SpatialVec h = m.matter.calcSystemMomentumAboutGroundOrigin(state);
+  const SimTK::SpatialVec h = w.matter.calcSystemMomentumAboutGroundOrigin(state);
   s.angular_momentum_Nms = to_array(h[0]);
   s.linear_momentum_Ns = to_array(h[1]);
-  s.kinetic_energy_J = m.matter.calcKineticEnergy(state);
+  s.kinetic_energy_J = w.matter.calcKineticEnergy(state);
 
   // Per-body momentum about the ground origin: L = I_c ω + m r_c × v_c, P = m v_c.
-  for (int b = 1; b < m.matter.getNumBodies(); ++b) {
-    const SimTK::MobilizedBody& mb = m.matter.getMobilizedBody(SimTK::MobilizedBodyIndex(b));
+  for (int b = 1; b < w.matter.getNumBodies(); ++b) {
+    const SimTK::MobilizedBody& mb = w.matter.getMobilizedBody(SimTK::MobilizedBodyIndex(b));
     const SimTK::MassProperties& M_Bo_B = mb.getBodyMassProperties(state);
     const SimTK::Inertia I_c_G = M_Bo_B.calcCentralInertia().reexpress(~mb.getBodyRotation(state));
     const double mass = M_Bo_B.getMass();
@@ -402,53 +673,199 @@ PlantSnapshot PlantModel::snapshot() const {
   s.joint_torque_saturated = m.applied.joint_sat;
   s.wheel_torque_saturated = m.applied.wheel_sat;
   s.wheel_speed_saturated = m.applied.wheel_speed_sat;
+
+  {
+    // Joint 1's reaction (thesis T~_B), which includes the joint-1 motor torque, on a copy
+    // so that the integrator's state is not touched: Simbody reports the force on link 1 at
+    // its M frame origin (joint 1); the base feels the opposite, moved to the base CM.
+    SimTK::State copy = state;
+    w.system.realize(copy, SimTK::Stage::Acceleration);
+    const SimTK::SpatialVec on_link1 = w.links.front().findMobilizerReactionOnBodyAtMInGround(copy);
+    const SimTK::Vec3 joint1 = w.links.front().getBodyOriginLocation(copy);
+    const SimTK::Vec3 c0 = w.base.getBodyOriginLocation(copy);
+    s.arm_on_base_force_N = to_array(-on_link1[1]);
+    s.arm_on_base_torque_Nm = to_array(-(on_link1[0] + SimTK::cross(joint1 - c0, on_link1[1])));
+  }
+
+  if (w.target_spec) {
+    const TargetSpec& t = *w.target_spec;
+    s.has_target = true;
+    s.target_attached = w.merged;
+    const SimTK::Transform X_GT = w.target_transform(state);
+    s.target_quaternion = w.merged ? to_quaternion(X_GT.R()) : [&] {
+      const SimTK::Vec7& qt = w.target.getQ(state);
+      const double n = std::sqrt(qt[0] * qt[0] + qt[1] * qt[1] + qt[2] * qt[2] + qt[3] * qt[3]);
+      return std::array<double, 4>{qt[0] / n, qt[1] / n, qt[2] / n, qt[3] / n};
+    }();
+    s.target_position_m = to_array(X_GT.p());
+    s.target_angular_velocity_rad_s = to_array(w.target_angular_velocity(state));
+    s.target_linear_velocity_m_s = to_array(w.target_station_velocity(state, SimTK::Vec3(0)));
+    s.grapple_point_position_m = to_array(X_GT * to_vec3(t.grapple_point_m));
+    s.grapple_point_velocity_m_s = to_array(w.target_station_velocity(state, to_vec3(t.grapple_point_m)));
+    if (w.merged) {
+      // No contact force once welded; the geometry is frozen where the weld found it.
+      const SimTK::Vec3 n_G = X_GT.R() * to_vec3(t.surface_normal);
+      s.contact_penetration_m = -SimTK::dot(n_G, last.findStationLocationInGround(state, w.ee_station) -
+                                                     X_GT * to_vec3(t.grapple_point_m));
+      s.insertion_depth_m = m.frozen_insertion;
+      s.screw_rotation_rad = m.frozen_rotation;
+    } else {
+      const ContactEval e = w.contact_eval(state);
+      s.contact_active = e.force_on_target.norm() > 0 || e.torque_on_target.norm() > 0;
+      s.contact_force_N = to_array(e.force_on_target);
+      s.contact_torque_Nm = to_array(e.torque_on_target);
+      s.contact_normal_force_N = e.normal_force;
+      s.contact_penetration_m = e.penetration;
+      s.insertion_depth_m = e.insertion;
+      s.screw_rotation_rad = e.rotation;
+    }
+  }
   return s;
+}
+
+bool PlantModel::has_target() const { return impl_->world->target_spec != nullptr; }
+
+bool PlantModel::target_attached() const { return impl_->world->merged; }
+
+bool PlantModel::latch_ready() const {
+  const World& w = *impl_->world;
+  if (!w.target_body) return false;
+  const SimTK::State& state = impl_->integrator->getState();
+  w.system.realize(state, SimTK::Stage::Velocity);
+  const LatchSpec& l = w.target_spec->latch;
+  const SimTK::Vec3 a_t = to_vec3(w.target_spec->grapple_point_m);
+  const SimTK::Vec3 r_tf = w.target.getBodyTransform(state) * a_t;
+  const SimTK::Vec3 v_tf = w.target.findStationVelocityInGround(state, a_t);
+  const double distance = (w.last().findStationLocationInGround(state, w.ee_station) - r_tf).norm();
+  const double speed = (w.last().findStationVelocityInGround(state, w.ee_station) - v_tf).norm();
+  const double rate = (w.last().getBodyAngularVelocity(state) - w.target.getBodyAngularVelocity(state)).norm();
+  return (l.max_distance_m < 0 || distance <= l.max_distance_m) && (l.max_speed_m_s < 0 || speed <= l.max_speed_m_s) &&
+         (l.max_rate_rad_s < 0 || rate <= l.max_rate_rad_s);
+}
+
+bool PlantModel::update_latch(bool armed, double elapsed_s) {
+  Impl& m = *impl_;
+  if (!m.world->target_body) return false;
+  if (!armed || !latch_ready()) {
+    m.latch_held_s = -1;
+    return false;
+  }
+  m.latch_held_s = m.latch_held_s < 0 ? 0 : m.latch_held_s + elapsed_s;
+  // Half a step of slack, so that hold_s = 1.0 closes after exactly 1.0 s of steps.
+  const double hold = m.world->target_spec->latch.hold_s;
+  if (hold > 0 && m.latch_held_s < hold - 1e-9 * std::max(1.0, hold) - 0.5 * elapsed_s) return false;
+  attach_target();
+  return true;
+}
+
+void PlantModel::attach_target() {
+  Impl& m = *impl_;
+  World& w = *m.world;
+  if (!w.target_body) return;
+  const SimTK::State& old = m.integrator->getState();
+  w.system.realize(old, SimTK::Stage::Velocity);
+
+  // The welded motions: every u but the target's, which follow from the last link's. With
+  // u- = T u_m + (the target's own motion), the perfectly plastic impulse gives
+  // u_m = (T'MT)^-1 T'M u-: it minimises the kinetic energy of the velocity jump and, since
+  // every rigid motion of the whole system is a welded motion, keeps the momentum exactly.
+  const int nu = old.getNU();
+  const int t0 = w.target.getFirstUIndex(old);
+  if (t0 != nu - 6) throw std::logic_error("attach_target: the target's speeds are expected last");
+  const int nm = nu - 6;
+  SimTK::Matrix M_s;
+  w.matter.calcM(old, M_s);
+  const SimTK::Transform X_GL = w.last().getBodyTransform(old);
+  const SimTK::Transform X_GT = w.target.getBodyTransform(old);
+  const SimTK::Transform X_LT = ~X_GL * X_GT;
+  SimTK::Matrix JF_s;  // 6 x nu: [w; v] of the target origin as a point of the last link
+  w.matter.calcFrameJacobian(old, w.last().getMobilizedBodyIndex(), X_LT.p(), JF_s);
+  Eigen::MatrixXd M(nu, nu), T = Eigen::MatrixXd::Zero(nu, nm);
+  Eigen::VectorXd u(nu);
+  for (int r = 0; r < nu; ++r) {
+    u(r) = old.getU()[r];
+    for (int c = 0; c < nu; ++c) M(r, c) = M_s(r, c);
+  }
+  for (int c = 0; c < nm; ++c) {
+    T(c, c) = 1;
+    for (int r = 0; r < 6; ++r) T(t0 + r, c) = JF_s(r, c);
+  }
+  const Eigen::MatrixXd TtM = T.transpose() * M;
+  const Eigen::VectorXd u_m = (TtM * T).ldlt().solve(TtM * u);
+
+  // The merged body: the target's mass properties about the link origin, in the link frame.
+  Payload payload;
+  const SimTK::MassProperties& mt = w.target.getBodyMassProperties(old);  // about its CM, target frame
+  const SimTK::Inertia I_T_L = mt.getInertia().reexpress(~X_LT.R());      // target frame -> link frame
+  payload.mass_properties =
+      SimTK::MassProperties(mt.getMass(), X_LT.p(), I_T_L.shiftFromMassCenter(X_LT.p(), mt.getMass()));
+  payload.X_LT = X_LT;
+  const ContactEval e = w.contact_eval(old);
+  m.frozen_insertion = e.insertion;
+  m.frozen_rotation = e.rotation;
+
+  auto merged = std::make_unique<World>(m.scenario.robot, w.target_spec, &payload, m.scenario.plant.base_disturbance_torque_Nm);
+  SimTK::State state = merged->system.getDefaultState();
+  state.setTime(old.getTime());
+  merged->base.setQFromVector(state, w.base.getQAsVector(old));
+  for (std::size_t k = 0; k < w.wheels.size(); ++k) merged->wheels[k].setQFromVector(state, w.wheels[k].getQAsVector(old));
+  for (std::size_t i = 0; i < w.links.size(); ++i) merged->links[i].setQFromVector(state, w.links[i].getQAsVector(old));
+  if (state.getNU() != nm) throw std::logic_error("attach_target: merged system has an unexpected size");
+  for (int r = 0; r < nm; ++r) state.updU()[r] = u_m(r);
+
+  m.integrator.reset();
+  m.world = std::move(merged);
+  m.set_motor_forces(state, m.pending.joint_torque, m.pending.wheel_torque);
+  m.world->system.realize(state, SimTK::Stage::Velocity);
+  m.start_integrator(state);
 }
 
 void PlantModel::set_state(const GeneralizedState& g) {
   Impl& m = *impl_;
-  check_size(g.joint_angles_rad, m.links.size(), "joint_angles_rad");
-  check_size(g.joint_rates_rad_s, m.links.size(), "joint_rates_rad_s");
-  check_size(g.wheel_angles_rad, m.wheels.size(), "wheel_angles_rad");
-  check_size(g.wheel_speeds_rad_s, m.wheels.size(), "wheel_speeds_rad_s");
+  World& w = *m.world;
+  check_size(g.joint_angles_rad, w.links.size(), "joint_angles_rad");
+  check_size(g.joint_rates_rad_s, w.links.size(), "joint_rates_rad_s");
+  check_size(g.wheel_angles_rad, w.wheels.size(), "wheel_angles_rad");
+  check_size(g.wheel_speeds_rad_s, w.wheels.size(), "wheel_speeds_rad_s");
 
   // A discontinuous change of the continuous state: edit a copy (time and held torques are
   // kept) and restart the integrator from it.
   SimTK::State state = m.integrator->getState();
   const SimTK::Quaternion quat(SimTK::Vec4(g.base_quaternion[0], g.base_quaternion[1], g.base_quaternion[2],
                                            g.base_quaternion[3]));  // normalizes
-  m.base.setQToFitRotation(state, SimTK::Rotation(quat));
-  m.base.setQToFitTranslation(state, SimTK::Vec3(g.base_position_m[0], g.base_position_m[1], g.base_position_m[2]));
-  for (std::size_t i = 0; i < m.links.size(); ++i) m.links[i].setAngle(state, g.joint_angles_rad[i]);
-  for (std::size_t k = 0; k < m.wheels.size(); ++k) m.wheels[k].setAngle(state, g.wheel_angles_rad[k]);
-  m.base.setUToFitAngularVelocity(state, SimTK::Vec3(g.base_angular_velocity_rad_s[0],
+  w.base.setQToFitRotation(state, SimTK::Rotation(quat));
+  w.base.setQToFitTranslation(state, SimTK::Vec3(g.base_position_m[0], g.base_position_m[1], g.base_position_m[2]));
+  for (std::size_t i = 0; i < w.links.size(); ++i) w.links[i].setAngle(state, g.joint_angles_rad[i]);
+  for (std::size_t k = 0; k < w.wheels.size(); ++k) w.wheels[k].setAngle(state, g.wheel_angles_rad[k]);
+  w.base.setUToFitAngularVelocity(state, SimTK::Vec3(g.base_angular_velocity_rad_s[0],
                                                      g.base_angular_velocity_rad_s[1],
                                                      g.base_angular_velocity_rad_s[2]));
-  m.base.setUToFitLinearVelocity(state, SimTK::Vec3(g.base_linear_velocity_m_s[0], g.base_linear_velocity_m_s[1],
+  w.base.setUToFitLinearVelocity(state, SimTK::Vec3(g.base_linear_velocity_m_s[0], g.base_linear_velocity_m_s[1],
                                                     g.base_linear_velocity_m_s[2]));
-  for (std::size_t i = 0; i < m.links.size(); ++i) m.links[i].setRate(state, g.joint_rates_rad_s[i]);
-  for (std::size_t k = 0; k < m.wheels.size(); ++k) m.wheels[k].setRate(state, g.wheel_speeds_rad_s[k]);
-  m.system.realize(state, SimTK::Stage::Velocity);
+  for (std::size_t i = 0; i < w.links.size(); ++i) w.links[i].setRate(state, g.joint_rates_rad_s[i]);
+  for (std::size_t k = 0; k < w.wheels.size(); ++k) w.wheels[k].setRate(state, g.wheel_speeds_rad_s[k]);
+  w.system.realize(state, SimTK::Stage::Velocity);
   m.integrator->initialize(state);
 }
 
 PlantModel::Accelerations PlantModel::accelerations(const std::vector<double>& joint_torque_Nm,
                                                     const std::vector<double>& wheel_torque_Nm) const {
   const Impl& m = *impl_;
-  check_size(joint_torque_Nm, m.links.size(), "joint torques");
-  check_size(wheel_torque_Nm, m.wheels.size(), "wheel torques");
+  const World& w = *m.world;
+  check_size(joint_torque_Nm, w.links.size(), "joint torques");
+  check_size(wheel_torque_Nm, w.wheels.size(), "wheel torques");
 
   // Work on a copy: its DiscreteForces variable is the copy's own, so neither the held
   // torques nor the integrator's state are touched.
   SimTK::State state = m.integrator->getState();
   m.set_motor_forces(state, joint_torque_Nm, wheel_torque_Nm);
-  m.system.realize(state, SimTK::Stage::Acceleration);
+  w.system.realize(state, SimTK::Stage::Acceleration);
 
   Accelerations a;
-  a.base_angular_acceleration_rad_s2 = to_array(m.base.getBodyAngularAcceleration(state));
-  a.base_linear_acceleration_m_s2 = to_array(m.base.getBodyOriginAcceleration(state));  // origin = base CM
-  for (const auto& link : m.links) a.joint_accelerations_rad_s2.push_back(link.getOneUDot(state, 0));
-  for (const auto& wheel : m.wheels) a.wheel_accelerations_rad_s2.push_back(wheel.getOneUDot(state, 0));
+  a.base_angular_acceleration_rad_s2 = to_array(w.base.getBodyAngularAcceleration(state));
+  a.base_linear_acceleration_m_s2 = to_array(w.base.getBodyOriginAcceleration(state));  // origin = base CM
+  for (const auto& link : w.links) a.joint_accelerations_rad_s2.push_back(link.getOneUDot(state, 0));
+  for (const auto& wheel : w.wheels) a.wheel_accelerations_rad_s2.push_back(wheel.getOneUDot(state, 0));
   return a;
 }
 

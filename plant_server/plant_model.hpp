@@ -1,5 +1,6 @@
-// The Simbody multibody plant: free-floating base, reaction wheels, serial arm, no gravity.
-// The only place where physics happens. No middleware here.
+// The Simbody multibody plant: free-floating base, reaction wheels, serial arm, no gravity,
+// and (Chapter 5) an optional free-floating target that the end-effector touches and, at the
+// rigid connection, holds. The only place where physics happens. No middleware here.
 #pragma once
 
 #include <array>
@@ -13,8 +14,8 @@ namespace ffsr {
 
 class PlantModel {
  public:
-  /// Builds the Simbody system from the scenario's robot, initial state and integrator.
-  /// The inertial origin is placed at the system CM at t = 0.
+  /// Builds the Simbody system from the scenario's robot, target, initial state and integrator.
+  /// The inertial origin is placed at the system CM (robot and target) at t = 0.
   explicit PlantModel(const Scenario& scenario);
   ~PlantModel();
   PlantModel(const PlantModel&) = delete;
@@ -32,6 +33,23 @@ class PlantModel {
   double time_s() const;
   PlantSnapshot snapshot() const;
 
+  // ---- The target and the rigid connection (Chapter 5). ----
+  bool has_target() const;
+  bool target_attached() const;
+  /// True if the end-effector is inside the scenario's latch envelope (target.latch) now.
+  bool latch_ready() const;
+  /// The latch, called at every step boundary (time advanced by `elapsed_s` since the last
+  /// call): while `armed` and inside the envelope, the rigid connection is made once the
+  /// envelope has held for target.latch.hold_s (0: at once). Leaving the envelope or being
+  /// disarmed restarts the count. Returns true if the connection was made now.
+  bool update_latch(bool armed, double elapsed_s);
+  /// Makes the rigid connection now, at the current instant: the target becomes part of the
+  /// last link (the multibody is rebuilt with the two merged into one body at their present
+  /// relative pose), and the velocities jump by the perfectly plastic impulse, the
+  /// mass-weighted projection u+ = T (T'MT)^-1 T'M u- onto the welded motions, which keeps the
+  /// total linear and angular momentum exactly. Held torques carry over. No-op if attached.
+  void attach_target();
+
   // ---- Diagnostics, for cross-validating the controllers' model against Simbody. ----
   /// A full generalized state. Quaternion w,x,y,z (base -> inertial); base angular
   /// velocity in the inertial frame; wheel angles/speeds relative to the base.
@@ -42,7 +60,7 @@ class PlantModel {
     std::array<double, 3> base_linear_velocity_m_s{};
     std::vector<double> joint_angles_rad, joint_rates_rad_s, wheel_angles_rad, wheel_speeds_rad_s;
   };
-  /// Overwrites the state (time unchanged); no momentum adjustment is made.
+  /// Overwrites the robot's state (time and the target unchanged); no momentum adjustment is made.
   void set_state(const GeneralizedState& state);
   struct Accelerations {
     std::array<double, 3> base_angular_acceleration_rad_s2{};  // inertial frame
@@ -51,7 +69,8 @@ class PlantModel {
     std::vector<double> wheel_accelerations_rad_s2;  // relative to the base
   };
   /// Accelerations at the current state under these torques (no limits applied, no
-  /// time advance, the held torques are left unchanged).
+  /// time advance, the held torques are left unchanged). The contact force and the
+  /// disturbance act as in the simulation.
   Accelerations accelerations(const std::vector<double>& joint_torque_Nm, const std::vector<double>& wheel_torque_Nm) const;
 
  private:

@@ -9,6 +9,21 @@
 #include "ffsr/cli.hpp"
 
 namespace ffsr {
+namespace {
+
+/// The rigid connection is made at a step boundary, before State{k} is published, when
+/// phase_k arms the latch (`attach_target`) and the end-effector is inside the latch
+/// envelope: a function of the phase sequence and the state only, so a run stays
+/// bit-reproducible.
+void apply_phase_flags(const Scenario& scenario, const std::string& phase_name, int64_t step, PlantModel& model) {
+  if (!model.has_target() || model.target_attached()) return;
+  const PhaseSpec* phase = scenario.find_phase(phase_name);
+  const bool armed = phase && phase->attach_target;
+  if (model.update_latch(armed, step > 0 ? scenario.dt_s : 0.0))
+    spdlog::info("plant: rigid connection made at step {} (phase {})", step, phase_name);
+}
+
+}  // namespace
 
 PlantNode::PlantNode(const Scenario& scenario, const PlantNodeOptions& options)
     : scenario_(scenario),
@@ -43,6 +58,7 @@ void PlantNode::on_grants() {
       phase_ = g.next_phase;
       assignment_ = g.next_assignment;
       step_ = 0;
+      apply_phase_flags(scenario_, phase_, step_, model_);
       publish_state();
       continue;
     }
@@ -103,6 +119,7 @@ void PlantNode::try_advance() {
   grant_.reset();
   commands_.clear();
   ++step_;  // before publishing: a fast answer must find the plant at the new step
+  apply_phase_flags(scenario_, phase_, step_, model_);
   publish_state();
 }
 

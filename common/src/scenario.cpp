@@ -472,7 +472,7 @@ InitialState read_initial(const Reader& r, const json& v, const std::string& p, 
 }
 
 PlantConfig read_plant(const Reader& r, const json& v, const std::string& p) {
-  r.object(v, p, {"integrator", "accuracy", "fixed_step_s"});
+  r.object(v, p, {"integrator", "accuracy", "fixed_step_s", "base_disturbance_torque_Nm"});
   static const std::vector<std::pair<std::string, IntegratorKind>> kinds = {
       {"RungeKuttaMerson", IntegratorKind::RungeKuttaMerson},
       {"RungeKuttaFeldberg", IntegratorKind::RungeKuttaFeldberg},
@@ -491,7 +491,86 @@ PlantConfig read_plant(const Reader& r, const json& v, const std::string& p) {
   }
   if (const json* a = Reader::optional(v, "accuracy")) c.accuracy = r.positive(*a, sub(p, "accuracy"));
   if (const json* f = Reader::optional(v, "fixed_step_s")) c.fixed_step_s = r.non_negative(*f, sub(p, "fixed_step_s"));
+  if (const json* d = Reader::optional(v, "base_disturbance_torque_Nm"))
+    c.base_disturbance_torque_Nm = r.vec3(*d, sub(p, "base_disturbance_torque_Nm"));
   return c;
+}
+
+ContactSpec read_contact(const Reader& r, const json& v, const std::string& p) {
+  static const std::vector<std::pair<std::string, ContactSpec::Model>> models = {
+      {"spring", ContactSpec::Model::Spring},
+      {"screw", ContactSpec::Model::Screw},
+      {"hunt_crossley", ContactSpec::Model::HuntCrossley}};
+  std::vector<std::string> names;
+  for (const auto& m : models) names.push_back(m.first);
+  if (!v.is_object()) r.fail(p, "an object", describe(v));
+  const std::string model = r.one_of(r.required(v, p, "model"), sub(p, "model"), names);
+  ContactSpec c;
+  for (const auto& m : models)
+    if (m.first == model) c.model = m.second;
+  switch (c.model) {
+    case ContactSpec::Model::Spring:
+      r.object(v, p, {"model", "stiffness_N_m"});
+      c.stiffness_N_m = r.positive(r.required(v, p, "stiffness_N_m"), sub(p, "stiffness_N_m"));
+      break;
+    case ContactSpec::Model::Screw:
+      r.object(v, p, {"model", "stiffness_N_m", "pitch_m", "friction_coefficient", "screw_diameter_m",
+                      "friction_rate_band_rad_s"});
+      c.stiffness_N_m = r.positive(r.required(v, p, "stiffness_N_m"), sub(p, "stiffness_N_m"));
+      c.pitch_m = r.positive(r.required(v, p, "pitch_m"), sub(p, "pitch_m"));
+      c.friction_coefficient =
+          r.non_negative(r.required(v, p, "friction_coefficient"), sub(p, "friction_coefficient"));
+      c.screw_diameter_m = r.positive(r.required(v, p, "screw_diameter_m"), sub(p, "screw_diameter_m"));
+      if (const json* b = Reader::optional(v, "friction_rate_band_rad_s"))
+        c.friction_rate_band_rad_s = r.positive(*b, sub(p, "friction_rate_band_rad_s"));
+      break;
+    case ContactSpec::Model::HuntCrossley:
+      r.object(v, p, {"model", "stiffness_Pa", "dissipation_s_m", "tip_radius_m"});
+      c.hc_stiffness_Pa = r.positive(r.required(v, p, "stiffness_Pa"), sub(p, "stiffness_Pa"));
+      c.hc_dissipation_s_m = r.non_negative(r.required(v, p, "dissipation_s_m"), sub(p, "dissipation_s_m"));
+      c.tip_radius_m = r.positive(r.required(v, p, "tip_radius_m"), sub(p, "tip_radius_m"));
+      break;
+  }
+  return c;
+}
+
+LatchSpec read_latch(const Reader& r, const json& v, const std::string& p) {
+  r.object(v, p, {"max_distance_m", "max_speed_m_s", "max_rate_rad_s", "hold_s"});
+  LatchSpec l;
+  if (const json* x = Reader::optional(v, "hold_s")) l.hold_s = r.non_negative(*x, sub(p, "hold_s"));
+  if (const json* x = Reader::optional(v, "max_distance_m")) l.max_distance_m = r.positive(*x, sub(p, "max_distance_m"));
+  if (const json* x = Reader::optional(v, "max_speed_m_s")) l.max_speed_m_s = r.positive(*x, sub(p, "max_speed_m_s"));
+  if (const json* x = Reader::optional(v, "max_rate_rad_s")) l.max_rate_rad_s = r.positive(*x, sub(p, "max_rate_rad_s"));
+  return l;
+}
+
+TargetSpec read_target(const Reader& r, const json& v, const std::string& p) {
+  r.object(v, p,
+           {"mass_kg", "inertia_kgm2", "grapple_at_end_effector", "position_m", "attitude_deg", "attitude_rad",
+            "linear_velocity_m_s", "angular_velocity_deg_s", "angular_velocity_rad_s", "grapple_point_m",
+            "surface_normal", "contact", "latch"});
+  TargetSpec t;
+  t.mass_kg = r.positive(r.required(v, p, "mass_kg"), sub(p, "mass_kg"));
+  t.inertia_kgm2 = r.inertia3(r.required(v, p, "inertia_kgm2"), sub(p, "inertia_kgm2"));
+  if (const json* g = Reader::optional(v, "grapple_at_end_effector"))
+    t.grapple_at_end_effector = r.boolean(*g, sub(p, "grapple_at_end_effector"));
+  const json* pos = Reader::optional(v, "position_m");
+  if (t.grapple_at_end_effector && pos)
+    r.fail(sub(p, "position_m"), "no position_m when grapple_at_end_effector is true", describe(*pos));
+  if (!t.grapple_at_end_effector && !pos) r.missing(p, "key \"position_m\" (or \"grapple_at_end_effector\": true)");
+  if (pos) t.position_m = r.vec3(*pos, sub(p, "position_m"));
+  std::vector<double> tmp;
+  read_angles(r, v, p, "attitude_deg", "attitude_rad", 3, "an array of 3 numbers", tmp);
+  t.attitude_rad = to_vec3(tmp);
+  read_angles(r, v, p, "angular_velocity_deg_s", "angular_velocity_rad_s", 3, "an array of 3 numbers", tmp);
+  t.angular_velocity_rad_s = to_vec3(tmp);
+  if (const json* lv = Reader::optional(v, "linear_velocity_m_s"))
+    t.linear_velocity_m_s = r.vec3(*lv, sub(p, "linear_velocity_m_s"));
+  t.grapple_point_m = r.vec3(r.required(v, p, "grapple_point_m"), sub(p, "grapple_point_m"));
+  if (const json* n = Reader::optional(v, "surface_normal")) t.surface_normal = r.axis(*n, sub(p, "surface_normal"));
+  t.contact = read_contact(r, r.required(v, p, "contact"), sub(p, "contact"));
+  if (const json* l = Reader::optional(v, "latch")) t.latch = read_latch(r, *l, sub(p, "latch"));
+  return t;
 }
 
 /// "X_deg_s" -> "X_rad_s", "X_deg" -> "X_rad"; other keys are not angles ("" returned).
@@ -598,7 +677,13 @@ Condition read_condition(const Reader& r, const json& v, const std::string& p) {
       {"ee_distance_m", Condition::Signal::EeDistance},     {"ee_speed_m_s", Condition::Signal::EeSpeed},
       {"base_rate_rad_s", Condition::Signal::BaseRate},     {"joint_rate_rad_s", Condition::Signal::JointRate},
       {"wheel_speed_rad_s", Condition::Signal::WheelSpeed}, {"sim_time_s", Condition::Signal::SimTime},
-      {"phase_time_s", Condition::Signal::PhaseTime}};
+      {"phase_time_s", Condition::Signal::PhaseTime},
+      {"ee_to_grapple_distance_m", Condition::Signal::EeToGrappleDistance},
+      {"ee_to_grapple_speed_m_s", Condition::Signal::EeToGrappleSpeed},
+      {"contact_force_N", Condition::Signal::ContactForce},
+      {"target_attached", Condition::Signal::TargetAttached},
+      {"insertion_depth_m", Condition::Signal::InsertionDepth},
+      {"target_rate_rad_s", Condition::Signal::TargetRate}};
   std::vector<std::string> names;
   for (const auto& s : signals) names.push_back(s.first);
   Condition c;
@@ -642,7 +727,7 @@ PhaseExit read_exit(const Reader& r, const json& v, const std::string& p) {
 }
 
 PhaseSpec read_phase(const Reader& r, const json& v, const std::string& p, const std::vector<ControllerSpec>& cs) {
-  r.object(v, p, {"name", "assign", "shadow", "exits"});
+  r.object(v, p, {"name", "assign", "shadow", "exits", "attach_target"});
   PhaseSpec ph;
   ph.name = r.identifier(r.required(v, p, "name"), sub(p, "name"));
   if (ph.name == "end") r.fail(sub(p, "name"), "a name other than \"end\"", as_json_string(ph.name));
@@ -678,7 +763,39 @@ PhaseSpec read_phase(const Reader& r, const json& v, const std::string& p, const
   const std::string ep = sub(p, "exits");
   const json& exits = r.array(r.required(v, p, "exits"), ep, true, "exits");
   for (std::size_t i = 0; i < exits.size(); ++i) ph.exits.push_back(read_exit(r, exits[i], idx(ep, i)));
+  if (const json* a = Reader::optional(v, "attach_target")) ph.attach_target = r.boolean(*a, sub(p, "attach_target"));
   return ph;
+}
+
+bool needs_target(Condition::Signal s) {
+  switch (s) {
+    case Condition::Signal::EeToGrappleDistance:
+    case Condition::Signal::EeToGrappleSpeed:
+    case Condition::Signal::ContactForce:
+    case Condition::Signal::TargetAttached:
+    case Condition::Signal::InsertionDepth:
+    case Condition::Signal::TargetRate:
+      return true;
+    default:
+      return false;
+  }
+}
+
+/// Without a target, no phase may arm the latch or watch a target signal.
+void check_target_use(const Reader& r, const json& phases_json, const Scenario& s) {
+  if (s.target) return;
+  for (std::size_t i = 0; i < s.phases.size(); ++i) {
+    const std::string pp = idx("phases", i);
+    if (s.phases[i].attach_target)
+      r.fail(sub(pp, "attach_target"), "a scenario with a \"target\"", "true without one");
+    for (std::size_t e = 0; e < s.phases[i].exits.size(); ++e)
+      for (std::size_t c = 0; c < s.phases[i].exits[e].when.size(); ++c)
+        if (needs_target(s.phases[i].exits[e].when[c].signal)) {
+          const std::string key = sub(idx(sub(idx(sub(pp, "exits"), e), "when"), c), "signal");
+          r.fail(key, "a signal of the robot alone (the scenario has no \"target\")",
+                 describe(phases_json.at(i).at("exits").at(e).at("when").at(c).at("signal")));
+        }
+  }
 }
 
 std::vector<PhaseSpec> read_phases(const Reader& r, const json& v, const std::string& p,
@@ -777,8 +894,8 @@ RuntimeSpec read_runtime(const Reader& r, const json& v, const std::string& p) {
 
 Scenario read_scenario(const Reader& r, const json& root) {
   r.object(root, "",
-           {"name", "dt_s", "max_time_s", "robot", "initial_state", "plant", "controllers", "channels", "phases",
-            "schedule", "runtime"});
+           {"name", "dt_s", "max_time_s", "robot", "initial_state", "target", "plant", "controllers", "channels",
+            "phases", "schedule", "runtime"});
   Scenario s;
   s.file = r.file();
   s.name = r.string(r.required(root, "", "name"), "name");
@@ -792,6 +909,7 @@ Scenario read_scenario(const Reader& r, const json& root) {
     s.initial.joint_rates_rad_s.assign(s.robot.links.size(), 0.0);
     s.initial.wheel_speeds_rad_s.assign(s.robot.wheels.size(), 0.0);
   }
+  if (const json* t = Reader::optional(root, "target")) s.target = read_target(r, *t, "target");
   if (const json* pl = Reader::optional(root, "plant")) s.plant = read_plant(r, *pl, "plant");
 
   const json& cs = r.array(r.required(root, "", "controllers"), "controllers", true, "controllers");
@@ -804,6 +922,7 @@ Scenario read_scenario(const Reader& r, const json& root) {
   }
   s.channels = read_channels(r, Reader::optional(root, "channels"), "channels", s.controllers);
   s.phases = read_phases(r, r.required(root, "", "phases"), "phases", s.controllers);
+  check_target_use(r, root.at("phases"), s);
   if (const json* sc = Reader::optional(root, "schedule"))
     s.schedule = read_schedule(r, *sc, "schedule", s.controllers);
   if (const json* rt = Reader::optional(root, "runtime")) s.runtime = read_runtime(r, *rt, "runtime");

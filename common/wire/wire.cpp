@@ -137,6 +137,25 @@ template <> struct Traits<StateMsg> {
     c.joint_torque_saturated = seq_bool(sc, p.joint_torque_saturated);
     c.wheel_torque_saturated = seq_bool(sc, p.wheel_torque_saturated);
     c.wheel_speed_saturated = seq_bool(sc, p.wheel_speed_saturated);
+    copy_to(c.end_effector_quaternion, p.end_effector_quaternion);
+    copy_to(c.end_effector_angular_velocity, p.end_effector_angular_velocity_rad_s);
+    copy_to(c.arm_on_base_force, p.arm_on_base_force_N);
+    copy_to(c.arm_on_base_torque, p.arm_on_base_torque_Nm);
+    c.has_target = p.has_target;
+    c.target_attached = p.target_attached;
+    copy_to(c.target_quaternion, p.target_quaternion);
+    copy_to(c.target_position, p.target_position_m);
+    copy_to(c.target_angular_velocity, p.target_angular_velocity_rad_s);
+    copy_to(c.target_linear_velocity, p.target_linear_velocity_m_s);
+    copy_to(c.grapple_point_position, p.grapple_point_position_m);
+    copy_to(c.grapple_point_velocity, p.grapple_point_velocity_m_s);
+    c.contact_active = p.contact_active;
+    copy_to(c.contact_force, p.contact_force_N);
+    copy_to(c.contact_torque, p.contact_torque_Nm);
+    c.contact_normal_force = p.contact_normal_force_N;
+    c.contact_penetration = p.contact_penetration_m;
+    c.insertion_depth = p.insertion_depth_m;
+    c.screw_rotation = p.screw_rotation_rad;
   }
   static void from(const C& c, StateMsg& m) {
     PlantSnapshot& p = m.plant;
@@ -163,6 +182,25 @@ template <> struct Traits<StateMsg> {
     p.joint_torque_saturated = vec(c.joint_torque_saturated);
     p.wheel_torque_saturated = vec(c.wheel_torque_saturated);
     p.wheel_speed_saturated = vec(c.wheel_speed_saturated);
+    copy_from(p.end_effector_quaternion, c.end_effector_quaternion);
+    copy_from(p.end_effector_angular_velocity_rad_s, c.end_effector_angular_velocity);
+    copy_from(p.arm_on_base_force_N, c.arm_on_base_force);
+    copy_from(p.arm_on_base_torque_Nm, c.arm_on_base_torque);
+    p.has_target = c.has_target;
+    p.target_attached = c.target_attached;
+    copy_from(p.target_quaternion, c.target_quaternion);
+    copy_from(p.target_position_m, c.target_position);
+    copy_from(p.target_angular_velocity_rad_s, c.target_angular_velocity);
+    copy_from(p.target_linear_velocity_m_s, c.target_linear_velocity);
+    copy_from(p.grapple_point_position_m, c.grapple_point_position);
+    copy_from(p.grapple_point_velocity_m_s, c.grapple_point_velocity);
+    p.contact_active = c.contact_active;
+    copy_from(p.contact_force_N, c.contact_force);
+    copy_from(p.contact_torque_Nm, c.contact_torque);
+    p.contact_normal_force_N = c.contact_normal_force;
+    p.contact_penetration_m = c.contact_penetration;
+    p.insertion_depth_m = c.insertion_depth;
+    p.screw_rotation_rad = c.screw_rotation;
   }
 };
 

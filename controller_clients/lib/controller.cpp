@@ -66,6 +66,15 @@ void ParamReader::only(const std::vector<std::string>& known) const {
 // Defined next to each law.
 std::unique_ptr<Controller> make_attitude_pd(const Scenario&, const ControllerSpec&);
 std::unique_ptr<Controller> make_joint_pd(const Scenario&, const ControllerSpec&);
+// Chapter 4 coordination controllers (coordination_controllers.cpp).
+std::unique_ptr<Controller> make_csmc(const Scenario&, const ControllerSpec&);
+std::unique_ptr<Controller> make_asmc(const Scenario&, const ControllerSpec&);
+std::unique_ptr<Controller> make_avsc(const Scenario&, const ControllerSpec&);
+std::unique_ptr<Controller> make_task_space_csmc(const Scenario&, const ControllerSpec&);
+// Chapter 5 capture controllers (capture_base.cpp, capture_hybrid.cpp, capture_post.cpp).
+std::unique_ptr<Controller> make_capture_base_attitude(const Scenario&, const ControllerSpec&);
+std::unique_ptr<Controller> make_capture_hybrid(const Scenario&, const ControllerSpec&);
+std::unique_ptr<Controller> make_post_capture_smc(const Scenario&, const ControllerSpec&);
 
 namespace {
 using Factory = std::function<std::unique_ptr<Controller>(const Scenario&, const ControllerSpec&)>;
@@ -73,6 +82,13 @@ const std::vector<std::pair<std::string, Factory>>& registry() {
   static const std::vector<std::pair<std::string, Factory>> r = {
       {"attitude_pd", make_attitude_pd},
       {"joint_pd", make_joint_pd},
+      {"capture_base_attitude", make_capture_base_attitude},
+      {"capture_hybrid", make_capture_hybrid},
+      {"post_capture_smc", make_post_capture_smc},
+      {"csmc", make_csmc},
+      {"asmc", make_asmc},
+      {"avsc", make_avsc},
+      {"task_space_csmc", make_task_space_csmc},
   };
   return r;
 }

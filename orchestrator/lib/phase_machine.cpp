@@ -24,8 +24,33 @@ const char* signal_name(Condition::Signal s) {
     case Condition::Signal::WheelSpeed: return "wheel_speed_rad_s";
     case Condition::Signal::SimTime: return "sim_time_s";
     case Condition::Signal::PhaseTime: return "phase_time_s";
+    case Condition::Signal::EeToGrappleDistance: return "ee_to_grapple_distance_m";
+    case Condition::Signal::EeToGrappleSpeed: return "ee_to_grapple_speed_m_s";
+    case Condition::Signal::ContactForce: return "contact_force_N";
+    case Condition::Signal::TargetAttached: return "target_attached";
+    case Condition::Signal::InsertionDepth: return "insertion_depth_m";
+    case Condition::Signal::TargetRate: return "target_rate_rad_s";
   }
   return "?";
+}
+
+/// The signals that need a target (Chapter 5); a switch they fire logs their values.
+bool is_target_signal(Condition::Signal s) {
+  switch (s) {
+    case Condition::Signal::EeToGrappleDistance:
+    case Condition::Signal::EeToGrappleSpeed:
+    case Condition::Signal::ContactForce:
+    case Condition::Signal::TargetAttached:
+    case Condition::Signal::InsertionDepth:
+    case Condition::Signal::TargetRate:
+      return true;
+    default:
+      return false;
+  }
+}
+
+std::array<double, 3> difference(const std::array<double, 3>& a, const std::array<double, 3>& b) {
+  return {a[0] - b[0], a[1] - b[1], a[2] - b[2]};
 }
 
 }  // namespace
@@ -43,6 +68,14 @@ double condition_signal(const Condition& c, const PlantSnapshot& s, double sim_t
     case Condition::Signal::WheelSpeed: return max_abs(s.wheel_speeds_rad_s);
     case Condition::Signal::SimTime: return sim_time_s;
     case Condition::Signal::PhaseTime: return phase_time_s;
+    case Condition::Signal::EeToGrappleDistance:
+      return norm3(difference(s.end_effector_position_m, s.grapple_point_position_m));
+    case Condition::Signal::EeToGrappleSpeed:
+      return norm3(difference(s.end_effector_velocity_m_s, s.grapple_point_velocity_m_s));
+    case Condition::Signal::ContactForce: return norm3(s.contact_force_N);
+    case Condition::Signal::TargetAttached: return s.target_attached ? 1.0 : 0.0;
+    case Condition::Signal::InsertionDepth: return s.insertion_depth_m;
+    case Condition::Signal::TargetRate: return norm3(s.target_angular_velocity_rad_s);
   }
   return 0;
 }
@@ -78,6 +111,14 @@ PhaseMachine::Decision PhaseMachine::evaluate(long step, const PlantSnapshot& st
         for (size_t j = 0; j < exit.when.size(); ++j)
           why << (j ? " and " : " ") << signal_name(exit.when[j].signal) << (exit.when[j].below ? " < " : " > ") << exit.when[j].bound;
         why << " for " << exit.for_steps << " steps";
+        // The state that triggered it, for the target signals: their values now.
+        bool first = true;
+        for (const auto& c : exit.when) {
+          if (!is_target_signal(c.signal)) continue;
+          why << (first ? " (now " : ", ") << signal_name(c.signal) << " = " << condition_signal(c, state, t, phase_t);
+          first = false;
+        }
+        if (!first) why << ")";
       }
     }
     if (!fires) continue;

@@ -38,6 +38,40 @@ void columns(std::string& out, const std::string& base, size_t count, const std:
   for (size_t i = 1; i <= count; ++i) out += "," + base + std::to_string(i) + " {" + unit + "}";
 }
 
+/// The columns a scenario with a target adds at the end of each row (Chapter 5).
+const char* const kTargetColumns =
+    ",ee_qw {1},ee_qx {1},ee_qy {1},ee_qz {1},ee_wx {rad/s},ee_wy {rad/s},ee_wz {rad/s}"
+    ",arm_on_base_fx {N},arm_on_base_fy {N},arm_on_base_fz {N}"
+    ",arm_on_base_tx {N m},arm_on_base_ty {N m},arm_on_base_tz {N m}"
+    ",target_attached {1}"
+    ",target_qw {1},target_qx {1},target_qy {1},target_qz {1}"
+    ",target_x {m},target_y {m},target_z {m}"
+    ",target_wx {rad/s},target_wy {rad/s},target_wz {rad/s}"
+    ",target_vx {m/s},target_vy {m/s},target_vz {m/s}"
+    ",grapple_x {m},grapple_y {m},grapple_z {m},grapple_vx {m/s},grapple_vy {m/s},grapple_vz {m/s}"
+    ",contact_active {1},contact_fx {N},contact_fy {N},contact_fz {N}"
+    ",contact_tx {N m},contact_ty {N m},contact_tz {N m}"
+    ",contact_normal_force {N},contact_penetration {m},insertion_depth {m},screw_rotation {rad}";
+
+void target_row(std::string& r, const PlantSnapshot& p) {
+  for (double v : p.end_effector_quaternion) num(r, v);
+  for (double v : p.end_effector_angular_velocity_rad_s) num(r, v);
+  for (double v : p.arm_on_base_force_N) num(r, v);
+  for (double v : p.arm_on_base_torque_Nm) num(r, v);
+  r += p.target_attached ? ",1" : ",0";
+  for (double v : p.target_quaternion) num(r, v);
+  for (const auto* a : {&p.target_position_m, &p.target_angular_velocity_rad_s, &p.target_linear_velocity_m_s,
+                        &p.grapple_point_position_m, &p.grapple_point_velocity_m_s})
+    for (double v : *a) num(r, v);
+  r += p.contact_active ? ",1" : ",0";
+  for (double v : p.contact_force_N) num(r, v);
+  for (double v : p.contact_torque_Nm) num(r, v);
+  num(r, p.contact_normal_force_N);
+  num(r, p.contact_penetration_m);
+  num(r, p.insertion_depth_m);
+  num(r, p.screw_rotation_rad);
+}
+
 }  // namespace
 
 std::string state_csv_header(const RobotSpec& robot) {
@@ -88,6 +122,7 @@ std::string state_csv_row(const wire::StateMsg& state) {
   for (double v : p.applied_wheel_torque_Nm) num(r, v);
   for (const auto* flags : {&p.joint_torque_saturated, &p.wheel_torque_saturated, &p.wheel_speed_saturated})
     for (uint8_t f : *flags) r += f ? ",1" : ",0";
+  if (p.has_target) target_row(r, p);  // a robot alone keeps exactly the columns above
   r += "\n";
   return r;
 }
@@ -98,7 +133,8 @@ Recorder::Recorder(const std::string& dir, const Scenario& scenario)
   state_ = open_file(dir + "/state.csv");
   commands_ = open_file(dir + "/commands.csv");
   events_ = open_file(dir + "/events.jsonl");
-  const std::string header = state_csv_header(scenario.robot);
+  std::string header = state_csv_header(scenario.robot);
+  if (scenario.target) header.insert(header.size() - 1, kTargetColumns);
   std::fputs(header.c_str(), state_);
   state_hash_.update(header);
   const size_t width = std::max(width_joints_, width_wheels_);

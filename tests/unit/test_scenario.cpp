@@ -653,3 +653,114 @@ TEST(ScenarioBad, UnknownControllerType) {
               std::string(kFile) + ": controllers[1].type: expected one of attitude_pd, joint_pd, got \"foo\"");
   }
 }
+
+// ---------------------------------------------------------------------------------------
+// The target, the contact, the latch and the Chapter 5 guards
+
+namespace {
+json ex1_json() {
+  std::ifstream in("configs/ch5_ex1_capture.json");
+  if (!in) throw std::runtime_error("cannot open configs/ch5_ex1_capture.json (run from the project root)");
+  return json::parse(in);
+}
+}  // namespace
+
+TEST(ScenarioTarget, Example1LoadsWithTheTablesValues) {
+  const Scenario s = ffsr::load_scenario("configs/ch5_ex1_capture.json");
+  ASSERT_TRUE(s.target.has_value());
+  EXPECT_DOUBLE_EQ(s.target->mass_kg, 80);
+  EXPECT_EQ(s.target->inertia_kgm2, (ffsr::Vec3{25, 25, 25}));
+  EXPECT_TRUE(s.target->grapple_at_end_effector);
+  EXPECT_EQ(s.target->grapple_point_m, (ffsr::Vec3{1, -0.5, 0}));
+  EXPECT_EQ(s.target->surface_normal, (ffsr::Vec3{1, 0, 0}));
+  EXPECT_EQ(s.target->contact.model, ffsr::ContactSpec::Model::Spring);
+  EXPECT_DOUBLE_EQ(s.target->contact.stiffness_N_m, 50);
+  EXPECT_EQ(s.plant.base_disturbance_torque_Nm, (ffsr::Vec3{0, 0, 0.1}));
+  ASSERT_EQ(s.phases.size(), 3u);
+  EXPECT_FALSE(s.phases[0].attach_target);
+  EXPECT_TRUE(s.phases[2].attach_target);
+  EXPECT_LT(s.target->latch.max_distance_m, 0);  // no envelope: the latch closes at once
+  EXPECT_DOUBLE_EQ(s.target->latch.hold_s, 0);
+}
+
+TEST(ScenarioTarget, ScrewAndMissionLoad) {
+  const Scenario screw = ffsr::load_scenario("configs/ch5_ex2_screw_k400.json");
+  EXPECT_EQ(screw.target->contact.model, ffsr::ContactSpec::Model::Screw);
+  EXPECT_DOUBLE_EQ(screw.target->contact.pitch_m, 0.0015);
+  EXPECT_DOUBLE_EQ(screw.target->contact.friction_coefficient, 0.2);
+  EXPECT_DOUBLE_EQ(screw.target->contact.screw_diameter_m, 0.02);
+  const Scenario mission = ffsr::load_scenario("configs/ch5_mission.json");
+  EXPECT_FALSE(mission.target->grapple_at_end_effector);
+  EXPECT_DOUBLE_EQ(mission.target->latch.hold_s, 1.0);
+  EXPECT_EQ(mission.phases[0].exits[0].when[0].signal, ffsr::Condition::Signal::EeToGrappleDistance);
+  EXPECT_EQ(mission.phases[2].exits[0].when[0].signal, ffsr::Condition::Signal::TargetAttached);
+}
+
+TEST(ScenarioTarget, RobotAloneHasNoTarget) {
+  const Scenario s = ffsr::load_scenario(kDefault);
+  EXPECT_FALSE(s.target.has_value());
+  EXPECT_EQ(s.plant.base_disturbance_torque_Nm, (ffsr::Vec3{0, 0, 0}));
+  for (const auto& p : s.phases) EXPECT_FALSE(p.attach_target);
+}
+
+TEST(ScenarioTarget, BadTargetKeysAreNamed) {
+  json j = ex1_json();
+  j["target"]["mass_kg"] = -80;
+  EXPECT_TRUE(RejectedAt(error_of(j), "target.mass_kg")) << error_of(j);
+  j = ex1_json();
+  j["target"]["inertia_kgm2"] = {25, 25, 80};
+  EXPECT_TRUE(RejectedAt(error_of(j), "target.inertia_kgm2")) << error_of(j);
+  j = ex1_json();
+  j["target"]["position_m"] = {1, 2, 3};  // with grapple_at_end_effector
+  EXPECT_TRUE(RejectedAt(error_of(j), "target.position_m")) << error_of(j);
+  j = ex1_json();
+  j["target"].erase("grapple_at_end_effector");
+  EXPECT_TRUE(RejectedAt(error_of(j), "target")) << error_of(j);
+  EXPECT_TRUE(contains(error_of(j), "position_m")) << error_of(j);
+  j = ex1_json();
+  j["target"]["surface_normal"] = {0, 0, 0};
+  EXPECT_TRUE(RejectedAt(error_of(j), "target.surface_normal")) << error_of(j);
+  j = ex1_json();
+  j["target"]["grapple_pt_m"] = {1, 0, 0};
+  EXPECT_TRUE(RejectedAt(error_of(j), "target.grapple_pt_m")) << error_of(j);
+  j = ex1_json();
+  j["target"]["contact"]["model"] = "glue";
+  EXPECT_TRUE(RejectedAt(error_of(j), "target.contact.model")) << error_of(j);
+  j = ex1_json();
+  j["target"]["contact"]["stiffness_N_m"] = 0;
+  EXPECT_TRUE(RejectedAt(error_of(j), "target.contact.stiffness_N_m")) << error_of(j);
+  j = ex1_json();
+  j["target"]["contact"]["pitch_m"] = 0.0015;  // a screw key on a spring
+  EXPECT_TRUE(RejectedAt(error_of(j), "target.contact.pitch_m")) << error_of(j);
+  j = ex1_json();
+  j["target"]["contact"] = {{"model", "screw"}, {"stiffness_N_m", 400}, {"pitch_m", 0.0015}, {"screw_diameter_m", 0.02}};
+  EXPECT_EQ(error_of(j), std::string(kFile) + ": target.contact: expected key \"friction_coefficient\", missing");
+  j = ex1_json();
+  j["target"]["latch"] = {{"max_distance_m", -1}};
+  EXPECT_TRUE(RejectedAt(error_of(j), "target.latch.max_distance_m")) << error_of(j);
+  j = ex1_json();
+  j["plant"]["base_disturbance_torque_Nm"] = {0, 0.1};
+  EXPECT_TRUE(RejectedAt(error_of(j), "plant.base_disturbance_torque_Nm")) << error_of(j);
+  j = ex1_json();
+  j["phases"][2]["attach_target"] = "yes";
+  EXPECT_TRUE(RejectedAt(error_of(j), "phases[2].attach_target")) << error_of(j);
+}
+
+TEST(ScenarioTarget, TargetSignalsAndLatchNeedATarget) {
+  json j = default_json();
+  j["phases"][0]["exits"][0]["when"][1] = {{"signal", "contact_force_N"}, {"below", 0.1}};
+  std::string m = error_of(j);
+  EXPECT_TRUE(RejectedAt(m, "phases[0].exits[0].when[1].signal")) << m;
+  EXPECT_TRUE(contains(m, "no \\\"target\\\"") || contains(m, "no \"target\"")) << m;
+  j = default_json();
+  j["phases"][1]["attach_target"] = true;
+  m = error_of(j);
+  EXPECT_TRUE(RejectedAt(m, "phases[1].attach_target")) << m;
+  // With a target every new signal loads.
+  j = ex1_json();
+  for (const char* signal : {"ee_to_grapple_distance_m", "ee_to_grapple_speed_m_s", "contact_force_N", "target_attached",
+                             "insertion_depth_m", "target_rate_rad_s"}) {
+    j["phases"][0]["exits"][0] = {{"to", "rigid_connection"}, {"when", {{{"signal", signal}, {"above", 0.5}}}}};
+    EXPECT_EQ(error_of(j), "") << signal;
+  }
+}

@@ -39,6 +39,32 @@ struct PlantSnapshot {
   std::vector<uint8_t> joint_torque_saturated;  // 1 = the command was clipped
   std::vector<uint8_t> wheel_torque_saturated;  // 1 = clipped by the torque limit
   std::vector<uint8_t> wheel_speed_saturated;   // 1 = torque cut by the speed limit
+
+  // End-effector frame (the last link's frame; at zero joint angles parallel to the base frame).
+  std::array<double, 4> end_effector_quaternion{1, 0, 0, 0};     // w, x, y, z: EE frame -> inertial
+  std::array<double, 3> end_effector_angular_velocity_rad_s{};   // inertial frame
+  // The wrench the arm exerts on the base through joint 1 (thesis T~_B, (5.11)), at this instant
+  // under the torques of the step that ended here: force, and torque about the base CM; inertial.
+  std::array<double, 3> arm_on_base_force_N{};
+  std::array<double, 3> arm_on_base_torque_Nm{};
+
+  // ---- The target (Chapter 5). All zero and false when the scenario has none. ----
+  bool has_target = false;
+  bool target_attached = false;                    // the rigid connection (weld) is made
+  std::array<double, 4> target_quaternion{1, 0, 0, 0};  // w, x, y, z: target frame -> inertial
+  std::array<double, 3> target_position_m{};            // target CM, inertial
+  std::array<double, 3> target_angular_velocity_rad_s{};  // inertial frame
+  std::array<double, 3> target_linear_velocity_m_s{};     // target CM, inertial
+  std::array<double, 3> grapple_point_position_m{};       // thesis r_tf = r_t + R ta_t, inertial
+  std::array<double, 3> grapple_point_velocity_m_s{};
+  // The contact between the end-effector tip and the target (zero once attached).
+  bool contact_active = false;                     // a force acts
+  std::array<double, 3> contact_force_N{};         // thesis F_e: force ON the target, at the tip, inertial
+  std::array<double, 3> contact_torque_Nm{};       // torque ON the target besides the force's moment (friction), inertial
+  double contact_normal_force_N = 0;               // thesis f_n = u_n . tF_e; negative = pushing
+  double contact_penetration_m = 0;                // tip depth below the target surface (negative: a gap)
+  double insertion_depth_m = 0;                    // screw: thesis h = dtheta p / (2 pi); else 0
+  double screw_rotation_rad = 0;                   // screw: thesis dtheta (5.52), EE vs target about u_n
 };
 
 }  // namespace ffsr

@@ -75,11 +75,69 @@ struct PlantConfig {
   IntegratorKind integrator = IntegratorKind::RungeKuttaMerson;
   double accuracy = 1e-9;      // error-controlled integrators
   double fixed_step_s = 0;     // > 0: fixed step (integrators that support it); 0 = error control
+  /// A constant external torque on the base, inertial frame (thesis §5.5 item 5: D = [0, 0, 0.1]
+  /// N m). It is the only external action: with it the angular momentum grows by D t.
+  Vec3 base_disturbance_torque_Nm{};
+};
+
+/// How the end-effector tip and the target touch before the rigid connection (spec 05 §2.4).
+struct ContactSpec {
+  enum class Model {
+    Spring,        // (5.19)-(5.23): f_n = k_delta min(delta, 0) along u_n, pushing only
+    Screw,         // (5.52)-(5.56): threaded insertion, bilateral axial spring, friction torque
+    HuntCrossley,  // Simbody's compliant contact: a sphere at the tip against the target face
+  };
+  Model model = Model::Spring;
+  double stiffness_N_m = 0;            // k_delta (spring, screw)
+  // Screw only.
+  double pitch_m = 0;                  // p: advance per turn
+  double friction_coefficient = 0;     // c
+  double screw_diameter_m = 0;         // d; k_t = c d
+  double friction_rate_band_rad_s = 0.05;  // |d(theta)/dt| below which the Coulomb torque is linear
+  // HuntCrossley only (Simbody HuntCrossleyForce, no friction).
+  double hc_stiffness_Pa = 0;          // plane strain modulus of the sphere/face pair
+  double hc_dissipation_s_m = 0;       // Hunt-Crossley c
+  double tip_radius_m = 0;             // sphere radius; its foremost point is the tip
+};
+
+/// When a phase asks for the rigid connection, the latch closes at the first step boundary at
+/// which the end-effector is inside this envelope (every bound optional; none = at once).
+struct LatchSpec {
+  double max_distance_m = -1;          // |r_e - r_tf|; < 0: not checked
+  double max_speed_m_s = -1;           // |v_e - v_tf|
+  double max_rate_rad_s = -1;          // |w_e - w_t|
+  double hold_s = 0;                   // the envelope must hold this long (the latch's closing time)
+};
+
+/// A free-floating target body beside the robot (thesis Tables 5.1/5.4/5.2/5.5).
+struct TargetSpec {
+  double mass_kg = 0;
+  Vec3 inertia_kgm2{};                 // principal moments about its CM, target frame
+  /// true: the target is placed so that its grapple point is at the end-effector tip at t = 0
+  /// (thesis Assumption 6); `position_m` is then not given.
+  bool grapple_at_end_effector = false;
+  Vec3 position_m{};                   // target CM from the robot's CM at t = 0, inertial axes
+  Vec3 attitude_rad{};                 // Euler angles (initial_state.euler_sequence)
+  Vec3 linear_velocity_m_s{};          // inertial
+  Vec3 angular_velocity_rad_s{};       // target frame
+  Vec3 grapple_point_m{};              // thesis ta_t: contact point from the target CM, target frame
+  Vec3 surface_normal{1, 0, 0};        // thesis tu_n: outward unit normal there, target frame
+  ContactSpec contact;
+  LatchSpec latch;
 };
 
 /// A condition on the published state, true when `signal` is below / above `bound`.
 struct Condition {
-  enum class Signal { EeDistance, EeSpeed, BaseRate, JointRate, WheelSpeed, SimTime, PhaseTime };
+  enum class Signal {
+    EeDistance, EeSpeed, BaseRate, JointRate, WheelSpeed, SimTime, PhaseTime,
+    // Need a target (Chapter 5).
+    EeToGrappleDistance,  // ee_to_grapple_distance_m: |r_e - r_tf|
+    EeToGrappleSpeed,     // ee_to_grapple_speed_m_s: |v_e - v_tf|
+    ContactForce,         // contact_force_N: |F_e|
+    TargetAttached,       // target_attached: 1 once the rigid connection is made, else 0
+    InsertionDepth,       // insertion_depth_m: h of the screw
+    TargetRate,           // target_rate_rad_s: |w_t|
+  };
   Signal signal = Signal::SimTime;
   bool below = true;           // false: above
   double bound = 0;
@@ -100,6 +158,10 @@ struct PhaseSpec {
   std::map<std::string, std::string> assign;               // channel -> active controller id
   std::map<std::string, std::vector<std::string>> shadow;  // channel -> shadow controller ids
   std::vector<PhaseExit> exits;
+  /// Arms the latch: from the first step of this phase the plant makes the rigid connection
+  /// (end-effector welded to the target) at the first step boundary inside target.latch. Once
+  /// made it stays made.
+  bool attach_target = false;
 };
 
 enum class FaultPolicy { Abort, Hold, Zero, Failover };
@@ -139,6 +201,7 @@ struct Scenario {
   double max_time_s = 60;      // the run ends `completed` with reason "time limit" past this
   RobotSpec robot;
   InitialState initial;
+  std::optional<TargetSpec> target;  // none: the robot alone, exactly as without this key
   PlantConfig plant;
   std::vector<ControllerSpec> controllers;
   std::map<std::string, ChannelSpec> channels;
