@@ -7,6 +7,7 @@ cd "$(dirname "$0")/.."
 PACKAGES=(cmake ninja-build g++ cyclonedds-dev cyclonedds-tools libsimbody-dev libeigen3-dev
           nlohmann-json3-dev libspdlog-dev libgtest-dev libgmock-dev python3 python3-numpy
           python3-matplotlib iproute2 procps libfastrtps-dev fastddsgen)
+PACKAGES+=(podman podman-compose runc netavark aardvark-dns debootstrap)  # container and multi-host tests
 
 missing=()
 for p in "${PACKAGES[@]}"; do
