@@ -1,0 +1,115 @@
+#!/usr/bin/env bash
+# Builds the ffsr-cosim image (docker/Dockerfile) with podman, storage in the project's
+# container cache (scripts/container_env.sh).
+#
+#   bash scripts/container_image.sh            # -> localhost/ffsr-cosim:latest
+#
+#   FFSR_BASE_IMAGE   the Debian 12 base. Default: localhost/ffsr-debian:bookworm, made here
+#                     by debootstrap (no registry needed; its tarball is cached). Set it to
+#                     docker.io/library/debian:bookworm-slim where a registry is reachable.
+#   FFSR_DEBIAN_MIRROR          default http://deb.debian.org/debian
+#   FFSR_DEBIAN_SECURITY_MIRROR default http://deb.debian.org/debian-security
+#   FFSR_IMAGE        the image name (default localhost/ffsr-cosim:latest)
+# apt runs inside the build with the host's network (--network host).
+set -euo pipefail
+source "$(dirname "${BASH_SOURCE[0]}")/container_env.sh"
+cd "$ROOT"
+
+FFSR_IMAGE="${FFSR_IMAGE:-localhost/ffsr-cosim:latest}"
+LOCAL_BASE=localhost/ffsr-debian:bookworm
+BASE="${FFSR_BASE_IMAGE:-$LOCAL_BASE}"
+MIRROR="${FFSR_DEBIAN_MIRROR:-http://deb.debian.org/debian}"
+SECURITY="${FFSR_DEBIAN_SECURITY_MIRROR:-http://deb.debian.org/debian-security}"
+log() { echo "container_image: $*" >&2; }
+t0=$SECONDS
+
+# The build containers' bundles go to this cache's tmp/ (not /var/tmp), so that what an
+# interrupted build leaves can be told from anybody else's.
+build_tmp="$FFSR_CONTAINER_CACHE/tmp"
+mkdir -p "$build_tmp"
+
+# Stops and removes what builds of this cache left: RUN steps still running under runc
+# (a stopped `podman build` does not stop them), and the builds' working containers.
+sweep() {
+  runc list --format json 2>/dev/null | python3 -c '
+import json, sys
+for c in json.load(sys.stdin) or []:
+    if c.get("bundle", "").startswith(sys.argv[1]):
+        print(c["id"])' "$build_tmp/" | while read -r id; do
+    runc kill "$id" KILL >/dev/null 2>&1 || true
+    for _ in 1 2 3 4 5 6 7 8 9 10; do runc delete -f "$id" >/dev/null 2>&1 && break; sleep 0.2; done
+  done
+  for id in $(podman ps -a --external --format '{{.ID}} {{.Names}}' | awk '$2 ~ /-working-container$/ {print $1}'); do
+    podman rm -f "$id" >/dev/null 2>&1 || true
+  done
+}
+
+# One build at a time per cache, so that the sweep never touches a build in progress.
+exec 9> "$FFSR_CONTAINER_CACHE/build.lock"
+flock 9
+sweep
+
+# Runs podman in its own process group; if this script is stopped, so are podman and its
+# build container, and no compiler is left running.
+run_podman() {
+  TMPDIR="$build_tmp" setsid podman "$@" &
+  local pid=$!
+  # (|| true: under set -e a failing kill would end the trap before the sweep)
+  trap "kill -TERM -- -$pid 2>/dev/null || true; sleep 2; kill -KILL -- -$pid 2>/dev/null || true; sweep || true; exit 143" TERM INT HUP
+  local rc=0
+  wait "$pid" || rc=$?
+  trap - TERM INT HUP
+  return $rc
+}
+
+if [ "$BASE" = "$LOCAL_BASE" ] && ! podman image exists "$LOCAL_BASE"; then
+  tarball="$FFSR_CONTAINER_CACHE/debian-bookworm-minbase.tar"
+  if [ ! -s "$tarball" ]; then
+    command -v debootstrap >/dev/null || { log "debootstrap is missing (bash scripts/setup.sh installs it)"; exit 1; }
+    rootfs="$FFSR_CONTAINER_CACHE/rootfs.tmp"
+    rm -rf "$rootfs"
+    log "making the Debian 12 base with debootstrap ($MIRROR) ..."
+    debootstrap --variant=minbase bookworm "$rootfs" "$MIRROR" > "$FFSR_CONTAINER_CACHE/debootstrap.log" 2>&1 \
+      || { log "debootstrap failed; see $FFSR_CONTAINER_CACHE/debootstrap.log"; tail -n 20 "$FFSR_CONTAINER_CACHE/debootstrap.log" >&2; exit 1; }
+    # The same suites as a Debian 12 host: release, updates and security.
+    rm -f "$rootfs/etc/apt/sources.list"
+    cat > "$rootfs/etc/apt/sources.list.d/debian.sources" <<EOF
+Types: deb
+URIs: $MIRROR
+Suites: bookworm bookworm-updates
+Components: main
+Signed-By: /usr/share/keyrings/debian-archive-keyring.gpg
+
+Types: deb
+URIs: $SECURITY
+Suites: bookworm-security
+Components: main
+Signed-By: /usr/share/keyrings/debian-archive-keyring.gpg
+EOF
+    # No downloaded packages or package lists in the image; no docs, like debian:*-slim.
+    rm -rf "$rootfs"/var/cache/apt/archives/*.deb "$rootfs"/var/cache/apt/*.bin "$rootfs"/var/lib/apt/lists/* \
+           "$rootfs"/usr/share/doc/* "$rootfs"/usr/share/man/* "$rootfs"/usr/share/locale/*
+    tar --numeric-owner -C "$rootfs" -cf "$tarball.tmp" .
+    mv "$tarball.tmp" "$tarball"
+    rm -rf "$rootfs"
+    log "base made in $((SECONDS - t0)) s"
+  fi
+  podman import --quiet "$tarball" "$LOCAL_BASE" >/dev/null
+  log "base imported ($LOCAL_BASE)"
+fi
+
+t1=$SECONDS
+: > "$FFSR_CONTAINER_CACHE/build.log"
+log "building $FFSR_IMAGE from docker/Dockerfile (BASE=$BASE) ..."
+# The build stage is tagged too (FFSR_IMAGE-build), so that its cached layers are not
+# "dangling": pruning then removes only what earlier builds left behind.
+build_tag="${FFSR_IMAGE%:*}-build:${FFSR_IMAGE##*:}"
+for target in build final; do
+  args=(build --network host --layers --build-arg "BASE=$BASE" -f docker/Dockerfile)
+  if [ "$target" = build ]; then args+=(--target build -t "$build_tag"); else args+=(-t "$FFSR_IMAGE"); fi
+  run_podman "${args[@]}" . >> "$FFSR_CONTAINER_CACHE/build.log" 2>&1 \
+    || { log "image build failed; see $FFSR_CONTAINER_CACHE/build.log"; tail -n 30 "$FFSR_CONTAINER_CACHE/build.log" >&2; exit 1; }
+done
+podman image prune -f >/dev/null 2>&1 || true
+size="$(podman image inspect --format '{{.Size}}' "$FFSR_IMAGE")"
+log "image $FFSR_IMAGE built in $((SECONDS - t1)) s ($((size / 1000000)) MB); total $((SECONDS - t0)) s"
