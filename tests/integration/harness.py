@@ -168,6 +168,16 @@ def done():
     sys.exit(1 if _failures else 0)
 
 
+def wait_until_paused(rid, timeout=30):
+    """Waits until a run started with --paused holds at step 0 (every participant matched)."""
+    until = time.time() + timeout
+    while time.time() < until:
+        if "mode paused" in ffsr("ctl", "status", "--run", rid).stdout:
+            return
+        time.sleep(0.05)
+    raise AssertionError("run %s never reached its start" % rid)
+
+
 def kill_quietly(pid, sig=signal.SIGKILL):
     try:
         os.kill(pid, sig)

@@ -52,9 +52,7 @@ rogue = subprocess.Popen([os.path.join(h.BIN, "..", "tests", "..", "bin", "ffsr-
                           "--count", "5"], env=h.ENV, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
 h.pid_of(out, "plant")
 time.sleep(1.0)  # the rogue's endpoints match the plant's
-until = time.time() + 30
-while time.time() < until and "mode paused" not in h.ffsr("ctl", "status", "--run", rid).stdout:
-    time.sleep(0.05)  # the run holds at step 0 once every participant is matched
+h.wait_until_paused(rid)
 h.ffsr("ctl", "resume", "--run", rid, check=True)
 stdout, stderr = p.communicate(timeout=120)
 rogue_out = rogue.communicate(timeout=30)[0]

@@ -27,9 +27,7 @@ while time.time() < until and not matched:
     matched = "matched" in line
     if line and not matched: print("listener: " + line.strip())
 h.check(matched, "the Fast DDS reader matches the Cyclone DDS plant's state writer")
-until = time.time() + 30
-while time.time() < until and "mode paused" not in h.ffsr("ctl", "status", "--run", rid).stdout:
-    time.sleep(0.05)  # the run holds at step 0 once every participant is matched
+h.wait_until_paused(rid)
 h.ffsr("ctl", "resume", "--run", rid, check=True)
 stdout, stderr = p.communicate(timeout=120)
 err = listener.communicate(timeout=90)[1]
