@@ -83,8 +83,12 @@ names, rows = h.read_state(out_b)
 h.check([int(r["step"]) for r in rows] == list(range(sb["steps"] + 1)), "no step lost or doubled")
 with open(os.path.join(out_b, "commands.csv")) as f:
     shadow_rows = [r.split(",") for r in f.read().splitlines()[1:] if ",joint_pd_c,shadow," in r]
-h.check(shadow_rows and int(shadow_rows[0][1]) == 206 and len(shadow_rows) == sb["steps"] - 206,
-        "shadow: joint_pd_c's commands are recorded from step 206 on (%d rows), never applied" % len(shadow_rows))
+# Steps 206 .. steps-1 were integrated; a shadow is never waited for, so its command for the
+# last of them may arrive after the end and be recorded as `unapplied` (or not at all).
+shadow_steps = [int(r[1]) for r in shadow_rows]
+h.check(shadow_steps and shadow_steps[0] == 206 and shadow_steps == list(range(206, 206 + len(shadow_steps)))
+        and sb["steps"] - 207 <= len(shadow_steps) <= sb["steps"] - 206,
+        "shadow: joint_pd_c's commands are recorded for every step from 206 on (%d rows), never applied" % len(shadow_rows))
 events = [e for e in h.read_events(out_b) if e["kind"] == "assign"]
 h.check(events and events[0]["first_step"] == K and events[0]["controller"] == "joint_pd_b", "the swap is an event in the log")
 h.done()
