@@ -40,6 +40,7 @@ fi
 source "$(dirname "${BASH_SOURCE[0]}")/container_env.sh"
 cd "$ROOT"
 out="${out:-$ROOT/results/containers}"
+unset FFSR_RESULTS  # the generated compose files name the results folder
 mkdir -p "$out"
 timeout_s="${FFSR_CONTAINER_TIMEOUT_S:-300}"
 log() { echo "container_test: $*" >&2; }
