@@ -767,19 +767,6 @@ PhaseSpec read_phase(const Reader& r, const json& v, const std::string& p, const
   return ph;
 }
 
-bool needs_target(Condition::Signal s) {
-  switch (s) {
-    case Condition::Signal::EeToGrappleDistance:
-    case Condition::Signal::EeToGrappleSpeed:
-    case Condition::Signal::ContactForce:
-    case Condition::Signal::TargetAttached:
-    case Condition::Signal::InsertionDepth:
-    case Condition::Signal::TargetRate:
-      return true;
-    default:
-      return false;
-  }
-}
 
 /// Without a target, no phase may arm the latch or watch a target signal.
 void check_target_use(const Reader& r, const json& phases_json, const Scenario& s) {
@@ -790,7 +777,7 @@ void check_target_use(const Reader& r, const json& phases_json, const Scenario& 
       r.fail(sub(pp, "attach_target"), "a scenario with a \"target\"", "true without one");
     for (std::size_t e = 0; e < s.phases[i].exits.size(); ++e)
       for (std::size_t c = 0; c < s.phases[i].exits[e].when.size(); ++c)
-        if (needs_target(s.phases[i].exits[e].when[c].signal)) {
+        if (is_target_signal(s.phases[i].exits[e].when[c].signal)) {
           const std::string key = sub(idx(sub(idx(sub(pp, "exits"), e), "when"), c), "signal");
           r.fail(key, "a signal of the robot alone (the scenario has no \"target\")",
                  describe(phases_json.at(i).at("exits").at(e).at("when").at(c).at("signal")));
@@ -982,6 +969,20 @@ Scenario load_scenario(const std::string& path) {
   std::fclose(f);
   if (failed) throw_error(path, "(file)", "a readable file", std::strerror(err ? err : EIO));
   return parse_scenario(text, path);
+}
+
+bool is_target_signal(Condition::Signal s) {
+  switch (s) {
+    case Condition::Signal::EeToGrappleDistance:
+    case Condition::Signal::EeToGrappleSpeed:
+    case Condition::Signal::ContactForce:
+    case Condition::Signal::TargetAttached:
+    case Condition::Signal::InsertionDepth:
+    case Condition::Signal::TargetRate:
+      return true;
+    default:
+      return false;
+  }
 }
 
 }  // namespace ffsr

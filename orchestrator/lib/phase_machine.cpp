@@ -34,20 +34,6 @@ const char* signal_name(Condition::Signal s) {
   return "?";
 }
 
-/// The signals that need a target (Chapter 5); a switch they fire logs their values.
-bool is_target_signal(Condition::Signal s) {
-  switch (s) {
-    case Condition::Signal::EeToGrappleDistance:
-    case Condition::Signal::EeToGrappleSpeed:
-    case Condition::Signal::ContactForce:
-    case Condition::Signal::TargetAttached:
-    case Condition::Signal::InsertionDepth:
-    case Condition::Signal::TargetRate:
-      return true;
-    default:
-      return false;
-  }
-}
 
 std::array<double, 3> difference(const std::array<double, 3>& a, const std::array<double, 3>& b) {
   return {a[0] - b[0], a[1] - b[1], a[2] - b[2]};

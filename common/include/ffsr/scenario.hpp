@@ -220,6 +220,10 @@ std::vector<std::string> known_channels();
 /// Throws ScenarioError (key `controllers[i].type`) if a controller's type is not in `known_types`.
 void check_controller_types(const Scenario& scenario, const std::vector<std::string>& known_types);
 
+/// True for the guard signals that need a target (Chapter 5); a scenario without a target
+/// may not use them, and a switch they fire logs their values.
+bool is_target_signal(Condition::Signal s);
+
 /// Load and validate; throws ScenarioError naming the file and the key.
 Scenario load_scenario(const std::string& path);
 /// Same, from text (`file` is used in messages only).
