@@ -4,12 +4,20 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <chrono>
+#include <cstdlib>
+#include <fstream>
 #include <thread>
 
 #include "ffsr/cli.hpp"
 
 namespace ffsr {
 namespace {
+
+int64_t steady_ns() {
+  return std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now().time_since_epoch())
+      .count();
+}
 
 /// The rigid connection is made at a step boundary, before State{k} is published, when
 /// phase_k arms the latch (`attach_target`) and the end-effector is inside the latch
@@ -36,6 +44,7 @@ PlantNode::PlantNode(const Scenario& scenario, const PlantNodeOptions& options)
       command_reader_(domain_) {
   for (const auto& channel : known_channels())
     last_applied_[channel] = std::vector<double>(static_cast<size_t>(channel_width(scenario.robot, channel)), 0.0);
+  if (const char* path = std::getenv("FFSR_PLANT_TIMING")) timing_path_ = path;
   grant_reader_.on_data([this] { on_grants(); });
   command_reader_.on_data([this] { on_commands(); });
 }
@@ -68,6 +77,7 @@ void PlantNode::on_grants() {
       continue;
     }
     if (!grant_ || g.revision > grant_->revision) grant_ = std::move(g);
+    if (!timing_.empty() && !timing_.back().grant) timing_.back().grant = steady_ns();
   }
   try_advance();
 }
@@ -86,6 +96,7 @@ void PlantNode::on_commands() {
       continue;
     }
     commands_[c.header.writer_id] = std::move(c);
+    if (!timing_.empty()) timing_.back().last_command = steady_ns();
   }
   try_advance();
 }
@@ -111,6 +122,7 @@ void PlantNode::try_advance() {
         break;
     }
   }
+  const int64_t integrate_start = steady_ns();
   model_.set_torques(torques["joints"], torques["wheels"]);
   last_applied_ = std::move(torques);
   model_.advance_to(step_time_s(step_ + 1, scenario_.dt_s));
@@ -118,6 +130,7 @@ void PlantNode::try_advance() {
   assignment_ = grant_->next_assignment;
   grant_.reset();
   commands_.clear();
+  if (!timing_.empty()) timing_.back().integrated = steady_ns() - integrate_start;
   ++step_;  // before publishing: a fast answer must find the plant at the new step
   apply_phase_flags(scenario_, phase_, step_, model_);
   publish_state();
@@ -128,8 +141,21 @@ void PlantNode::publish_state() {
   msg.header = wire::Header{options_.run_id, 0, step_, step_time_ns(step_, scenario_.dt_s), kPlantId};
   msg.phase = phase_;
   msg.assignment = assignment_;
+  const int64_t t0 = timing_path_.empty() ? 0 : steady_ns();
   msg.plant = model_.snapshot();
+  const int64_t t1 = timing_path_.empty() ? 0 : steady_ns();
   state_writer_.write(msg);
+  if (!timing_path_.empty()) timing_.push_back(StepTiming{step_, t0, t1, steady_ns(), 0, 0, 0});
+}
+
+void PlantNode::write_timing() const {
+  if (timing_path_.empty()) return;
+  std::ofstream out(timing_path_);
+  out << "step,published_ns,snapshot_ns,write_ns,grant_after_ns,last_command_after_ns,integrate_ns\n";
+  for (const auto& t : timing_)
+    out << t.step << ',' << t.published << ',' << t.snapshot - t.published << ',' << t.sent - t.snapshot << ','
+        << (t.grant ? t.grant - t.sent : -1) << ',' << (t.last_command ? t.last_command - t.sent : -1) << ','
+        << t.integrated << '\n';
 }
 
 void PlantNode::announce_if_changed() {
@@ -161,7 +187,10 @@ int PlantNode::run() {
   while (!g_stop_requested) {
     {
       std::lock_guard<std::mutex> lock(mu_);
-      if (stop_) return 0;
+      if (stop_) {
+        write_timing();
+        return 0;
+      }
       announce_if_changed();
       const double now = wall_seconds();
       if (!options_.debug) {

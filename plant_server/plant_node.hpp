@@ -53,6 +53,15 @@ class PlantNode {
   double last_activity_s_ = 0;
   long rejected_ = 0;
   std::optional<wire::AnnouncementMsg> last_announcement_;
+
+  // Per-step wall-clock trace (steady clock, ns) written at exit when FFSR_PLANT_TIMING names
+  // a file: where the lockstep time goes (scripts/benchmark.py reports it).
+  struct StepTiming {
+    int64_t step = 0, published = 0, snapshot = 0, sent = 0, grant = 0, last_command = 0, integrated = 0;
+  };
+  void write_timing() const;
+  std::string timing_path_;
+  std::vector<StepTiming> timing_;
 };
 
 }  // namespace ffsr

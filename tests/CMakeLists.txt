@@ -18,6 +18,10 @@ foreach(src ${FFSR_INTEGRATION_TESTS})
            WORKING_DIRECTORY ${CMAKE_SOURCE_DIR})
   set_tests_properties(integration.${name} PROPERTIES TIMEOUT 600 RUN_SERIAL TRUE)
 endforeach()
+# A cold container test makes a Debian base with debootstrap and builds the image: minutes.
+if(TEST integration.test_containers)
+  set_tests_properties(integration.test_containers PROPERTIES TIMEOUT 1500)
+endif()
 
 # A misbehaving participant the integration tests use.
 add_executable(ffsr-rogue tools/ffsr_rogue.cpp)

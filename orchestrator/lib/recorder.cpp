@@ -1,9 +1,13 @@
 #include "ffsr/recorder.hpp"
 
+#include <sys/resource.h>
 #include <sys/stat.h>
+#include <sys/syscall.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <cerrno>
+#include <charconv>
 #include <cstring>
 #include <fstream>
 #include <stdexcept>
@@ -28,10 +32,22 @@ std::FILE* open_file(const std::string& path) {
   return f;
 }
 
+/// Shortest text that reads back as exactly v (std::to_chars; several times faster than %.17g).
 void num(std::string& out, double v) {
   char buf[40];
-  std::snprintf(buf, sizeof buf, ",%.17g", v);
-  out += buf;
+  buf[0] = ',';
+  const auto end = std::to_chars(buf + 1, buf + sizeof buf, v).ptr;
+  out.append(buf, end);
+}
+
+/// "t,step," at the start of a row.
+void time_and_step(std::string& out, double t_s, int64_t step) {
+  char buf[64];
+  auto end = std::to_chars(buf, buf + sizeof buf, t_s).ptr;
+  *end++ = ',';
+  end = std::to_chars(end, buf + sizeof buf, static_cast<long long>(step)).ptr;
+  *end++ = ',';
+  out.append(buf, end);
 }
 
 void columns(std::string& out, const std::string& base, size_t count, const std::string& unit) {
@@ -100,10 +116,7 @@ std::string state_csv_row(const wire::StateMsg& state) {
   const PlantSnapshot& p = state.plant;
   std::string r;
   r.reserve(2048);
-  char buf[64];
-  std::snprintf(buf, sizeof buf, "%.17g,%lld,", static_cast<double>(state.header.t_ns) * 1e-9,
-                static_cast<long long>(state.header.step));
-  r += buf;
+  time_and_step(r, static_cast<double>(state.header.t_ns) * 1e-9, state.header.step);
   r += state.phase;
   for (double v : p.base_quaternion) num(r, v);
   for (double v : p.base_position_m) num(r, v);
@@ -141,26 +154,90 @@ Recorder::Recorder(const std::string& dir, const Scenario& scenario)
   std::string ch = "t {s},step {1},controller {id},role {name},channel {name}";
   columns(ch, "value_", width, "N m");
   std::fputs((ch + "\n").c_str(), commands_);
+  worker_ = std::thread([this] { work(); });
 }
 
 Recorder::~Recorder() {
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    closing_ = true;
+  }
+  wake_.notify_one();
+  worker_.join();  // writes what is still queued first
   for (std::FILE* f : {state_, commands_, events_})
     if (f) std::fclose(f);
   for (auto& [id, d] : diagnostics_) std::fclose(d.file);
 }
 
+void Recorder::post(std::function<void()> job) {
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    queue_.push_back(std::move(job));
+  }
+  wake_.notify_one();
+}
+
+void Recorder::work() {
+  // Below the loop's processes: formatting never takes a core from the plant or a controller.
+  setpriority(PRIO_PROCESS, static_cast<id_t>(syscall(SYS_gettid)), 10);
+  std::unique_lock<std::mutex> lock(mu_);
+  for (;;) {
+    wake_.wait(lock, [this] { return closing_ || !queue_.empty(); });
+    if (queue_.empty()) return;  // closing, and everything written
+    auto job = std::move(queue_.front());
+    queue_.pop_front();
+    busy_ = true;
+    lock.unlock();
+    try {
+      job();
+    } catch (const std::exception& e) {  // e.g. a diagnostics file that cannot be created
+      std::fprintf(stderr, "ffsr recorder: %s\n", e.what());
+    }
+    lock.lock();
+    busy_ = false;
+    if (queue_.empty()) idle_.notify_all();
+  }
+}
+
+void Recorder::drain() {
+  std::unique_lock<std::mutex> lock(mu_);
+  idle_.wait(lock, [this] { return queue_.empty() && !busy_; });
+}
+
 void Recorder::state(const wire::StateMsg& state) {
+  post([this, state] { write_state(state); });
+}
+
+void Recorder::command(const wire::CommandMsg& command, const std::string& role, double t_s) {
+  post([this, command, role, t_s] { write_command(command, role, t_s); });
+}
+
+void Recorder::diagnostics(const wire::CommandMsg& command, const std::string& role, double t_s) {
+  if (command.diagnostics.empty()) return;
+  post([this, command, role, t_s] { write_diagnostics(command, role, t_s); });
+}
+
+void Recorder::event(const nlohmann::json& event) {
+  post([this, line = event.dump() + "\n"] {
+    std::fputs(line.c_str(), events_);
+    std::fflush(events_);
+  });
+}
+
+void Recorder::flush() {
+  post([this] { flush_files(); });
+}
+
+void Recorder::write_state(const wire::StateMsg& state) {
   const std::string row = state_csv_row(state);
   std::fputs(row.c_str(), state_);
   state_hash_.update(row);
 }
 
-void Recorder::command(const wire::CommandMsg& command, const std::string& role, double t_s) {
+void Recorder::write_command(const wire::CommandMsg& command, const std::string& role, double t_s) {
   for (const auto& ch : command.channels) {
     std::string r;
-    char buf[64];
-    std::snprintf(buf, sizeof buf, "%.17g,%lld,", t_s, static_cast<long long>(command.header.step));
-    r += buf;
+    time_and_step(r, t_s, command.header.step);
     r += command.header.writer_id + "," + role + "," + ch.channel;
     for (double v : ch.values) num(r, v);
     r += "\n";
@@ -168,8 +245,7 @@ void Recorder::command(const wire::CommandMsg& command, const std::string& role,
   }
 }
 
-void Recorder::diagnostics(const wire::CommandMsg& command, const std::string& role, double t_s) {
-  if (command.diagnostics.empty()) return;
+void Recorder::write_diagnostics(const wire::CommandMsg& command, const std::string& role, double t_s) {
   DiagnosticsFile& d = diagnostics_[command.header.writer_id];
   if (!d.file) {
     d.file = open_file(dir_ + "/diagnostics_" + command.header.writer_id + ".csv");
@@ -180,9 +256,9 @@ void Recorder::diagnostics(const wire::CommandMsg& command, const std::string& r
     }
     std::fputs((header + "\n").c_str(), d.file);
   }
-  char buf[64];
-  std::snprintf(buf, sizeof buf, "%.17g,%lld,", t_s, static_cast<long long>(command.header.step));
-  std::string r = buf + role;
+  std::string r;
+  time_and_step(r, t_s, command.header.step);
+  r += role;
   for (const auto& name : d.names) {
     auto it = std::find_if(command.diagnostics.begin(), command.diagnostics.end(), [&](const auto& nv) { return nv.first == name; });
     if (it == command.diagnostics.end()) r += ",";
@@ -191,19 +267,14 @@ void Recorder::diagnostics(const wire::CommandMsg& command, const std::string& r
   std::fputs((r + "\n").c_str(), d.file);
 }
 
-void Recorder::event(const nlohmann::json& event) {
-  const std::string line = event.dump() + "\n";
-  std::fputs(line.c_str(), events_);
-  std::fflush(events_);
-}
-
-void Recorder::flush() {
+void Recorder::flush_files() {
   for (std::FILE* f : {state_, commands_, events_})
     if (f) std::fflush(f);
   for (auto& [id, d] : diagnostics_) std::fflush(d.file);
 }
 
 std::string Recorder::finish_state_log() {
+  drain();
   if (state_) {
     std::fclose(state_);
     state_ = nullptr;
@@ -213,6 +284,8 @@ std::string Recorder::finish_state_log() {
 }
 
 void Recorder::write_summary(const nlohmann::json& summary) {
+  drain();
+  flush_files();
   const std::string tmp = dir_ + "/summary.json.tmp";
   {
     std::ofstream out(tmp);

@@ -1,11 +1,20 @@
 // The results folder of a run: state.csv (one row per step, `name {unit}` header),
 // commands.csv, events.jsonl, summary.json. Rows are flushed often, so a run that dies
 // keeps its recording up to the last step.
+//
+// The recorder is an observer and must not slow the loop: the calls below only queue a
+// copy; one low-priority thread formats, hashes and writes, in call order. Drain points
+// (finish_state_log, write_summary, the destructor) wait for the queue to empty.
 #pragma once
 
+#include <condition_variable>
 #include <cstdio>
+#include <deque>
+#include <functional>
 #include <map>
+#include <mutex>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include <nlohmann/json.hpp>
@@ -19,7 +28,8 @@ namespace ffsr {
 
 /// The state.csv header for a robot: `t {s}` first, every field with its unit.
 std::string state_csv_header(const RobotSpec& robot);
-/// One state.csv row; doubles in %.17g so that the text determines the values exactly.
+/// One state.csv row; doubles in their shortest round-trip form, so that the text
+/// determines the values exactly.
 std::string state_csv_row(const wire::StateMsg& state);
 
 class Recorder {
@@ -37,12 +47,21 @@ class Recorder {
   void diagnostics(const wire::CommandMsg& command, const std::string& role, double t_s);
   void event(const nlohmann::json& event);
   void flush();
+  /// Waits until every queued row is written.
+  void drain();
   /// Closes state.csv and returns its SHA-256.
   std::string finish_state_log();
   void write_summary(const nlohmann::json& summary);
   const std::string& dir() const { return dir_; }
 
  private:
+  void post(std::function<void()> job);
+  void work();
+  void write_state(const wire::StateMsg& state);
+  void write_command(const wire::CommandMsg& command, const std::string& role, double t_s);
+  void write_diagnostics(const wire::CommandMsg& command, const std::string& role, double t_s);
+  void flush_files();
+
   std::string dir_;
   std::FILE* state_ = nullptr;
   std::FILE* commands_ = nullptr;
@@ -55,6 +74,12 @@ class Recorder {
   Sha256 state_hash_;
   std::string digest_;
   size_t width_joints_ = 0, width_wheels_ = 0;
+
+  std::mutex mu_;
+  std::condition_variable wake_, idle_;
+  std::deque<std::function<void()>> queue_;
+  bool busy_ = false, closing_ = false;
+  std::thread worker_;  // last: starts once everything above exists
 };
 
 }  // namespace ffsr
