@@ -42,7 +42,8 @@ OrchestratorNode::OrchestratorNode(const Scenario& scenario, const OrchestratorO
       state_reader_(domain_),
       command_reader_(domain_),
       announce_reader_(domain_),
-      control_reader_(domain_) {
+      control_reader_(domain_),
+      event_reader_(domain_) {
   // Required at the start: every controller a phase, a schedule entry or a failover names.
   for (const auto& phase : scenario.phases) {
     for (const auto& [ch, id] : phase.assign) required_.insert(id);
@@ -59,6 +60,7 @@ OrchestratorNode::OrchestratorNode(const Scenario& scenario, const OrchestratorO
   command_reader_.on_data([this] { on_commands(); });
   announce_reader_.on_data([this] { on_announcements(); });
   control_reader_.on_data([this] { on_control(); });
+  event_reader_.on_data([this] { on_events(); });
 }
 
 // ---------------------------------------------------------------- listeners
@@ -72,6 +74,23 @@ void OrchestratorNode::on_commands() {
   std::lock_guard<std::mutex> lock(mu_);
   for (auto& c : command_reader_.take()) handle_command(c);
   flush_commands();
+}
+
+void OrchestratorNode::on_events() {
+  std::lock_guard<std::mutex> lock(mu_);
+  for (const auto& e : event_reader_.take()) {
+    if (e.header.writer_id != kPlantId || e.header.run_id != options_.run_id || e.kind != "plant_waiting") continue;
+    json fields = json::parse(e.json, nullptr, false);
+    if (fields.is_discarded() || !fields.contains("missing") || !fields["missing"].is_array()) {
+      reject(kPlantId, e.header.step, "malformed plant_waiting event: " + e.json);
+      continue;
+    }
+    std::vector<std::string> missing;
+    for (const auto& id : fields["missing"])
+      if (id.is_string()) missing.push_back(id.get<std::string>());
+    plant_missing_[e.header.step] = missing;
+    log_event("plant_waiting", e.header.step, fields);
+  }
 }
 
 void OrchestratorNode::on_announcements() {
@@ -103,11 +122,17 @@ bool OrchestratorNode::barrier(std::string* missing) const {
   std::ostringstream why;
   auto plant = announced_.find(kPlantId);
   if (plant == announced_.end()) {
-    why << "plant (not announced)";
+    why << "plant (not announced) ";
   } else {
     if (!plant->second.ready) why << "plant (grant reader not matched) ";
     if (!contains(plant->second.state_readers, kOrchestratorId)) why << "plant (state not matched to orchestrator) ";
   }
+  // A match is seen by each side on its own: a writer that has matched a reader may send before
+  // that reader has matched the writer, and a volatile reader never gets that sample. So both
+  // sides of every step stream are checked: State (plant writer, orchestrator and controller
+  // readers), Command (controller writers, plant and orchestrator readers), Grant.
+  if (!contains(state_reader_.matched_writer_ids(), kPlantId)) why << "plant (orchestrator's state reader not matched) ";
+  const auto command_writers = command_reader_.matched_writer_ids();
   for (const auto& id : required_) {
     auto a = announced_.find(id);
     if (a == announced_.end()) {
@@ -116,6 +141,10 @@ bool OrchestratorNode::barrier(std::string* missing) const {
       why << id << " (not matched) ";
     } else if (plant != announced_.end() && !contains(plant->second.state_readers, id)) {
       why << id << " (plant state not yet matched) ";
+    } else if (plant != announced_.end() && !contains(plant->second.command_writers, id)) {
+      why << id << " (commands not yet matched by the plant) ";
+    } else if (!contains(command_writers, id)) {
+      why << id << " (commands not yet matched by the orchestrator) ";
     }
   }
   if (!contains(grant_writer_.matched_reader_ids(), kPlantId)) why << "plant (grant writer not matched) ";
@@ -430,6 +459,22 @@ void OrchestratorNode::tick(double now) {
         if (src.kind == wire::SourceKind::Controller && sc != steps_.end() && !sc->second.received.count(src.controller))
           plant_has_all = false;
     }
+    if (awaiting_state && plant_has_all && now > plant_deadline_s_ && grant_) {
+      // The plant is alive and says it lacks commands this orchestrator did receive: their
+      // writers died mid-write. They are the faulty ones; each channel's policy applies.
+      auto reported = plant_missing_.find(last_state_step_);
+      if (reported != plant_missing_.end()) {
+        const int64_t step = last_state_step_;
+        const std::vector<std::string> missing = reported->second;
+        plant_missing_.erase(reported);
+        for (const auto& id : missing) {
+          fault(id, "timeout", step, "its command for step " + std::to_string(step) +
+                                         " reached the orchestrator but not the plant (the controller stopped while sending)");
+          if (mode_ == Mode::Ended) return;
+        }
+        return;
+      }
+    }
     if (awaiting_state && plant_has_all && now > plant_deadline_s_) {
       const int64_t k = last_state_step_ + 1;
       json record = {{"participant", kPlantId}, {"kind", "timeout"}, {"step", k}, {"policy", "abort"},
@@ -540,6 +585,8 @@ std::string OrchestratorNode::reply_to(const wire::ControlRequestMsg& req) {
       auto plant = announced_.find(kPlantId);
       if (plant == announced_.end() || !contains(plant->second.state_readers, id))
         return "error: the plant's state has not reached " + id + " yet; try again";
+      if (!contains(plant->second.command_writers, id) || !contains(command_reader_.matched_writer_ids(), id))
+        return "error: " + id + "'s commands have not reached the plant and the orchestrator yet; try again";
       if (req.verb == "shadow") {
         extra_shadows_[channel].insert(id);
         return id + " shadows " + channel + " from step " + std::to_string(decided_through() + 1);

@@ -47,6 +47,7 @@ class OrchestratorNode {
   void on_commands();
   void on_announcements();
   void on_control();
+  void on_events();
 
   // All below run with mu_ held.
   void tick(double now);
@@ -84,6 +85,7 @@ class OrchestratorNode {
   wire::Reader<wire::CommandMsg> command_reader_;
   wire::Reader<wire::AnnouncementMsg> announce_reader_;
   wire::Reader<wire::ControlRequestMsg> control_reader_;
+  wire::Reader<wire::EventMsg> event_reader_;  // the plant's reports (plant_waiting)
 
   Mode mode_ = Mode::Waiting;
   std::set<std::string> required_;
@@ -97,6 +99,7 @@ class OrchestratorNode {
   double grant_sent_s_ = 0;
   double plant_deadline_s_ = 0;
   std::map<int64_t, StepCommands> steps_;
+  std::map<int64_t, std::vector<std::string>> plant_missing_;  // step -> commands the plant reports it lacks
 
   // Channel ownership beyond the phase table: live swaps and fault policies.
   std::map<std::string, std::string> overrides_;                       // channel -> controller or $hold/$zero

@@ -16,7 +16,7 @@
 namespace {
 
 const char* kUsage =
-    "usage: ffsr-plant --scenario FILE --run-id ID [--debug]\n"
+    "usage: ffsr-plant --scenario FILE --run-id ID [--debug] [--inject drop-command:CONTROLLER@STEP]\n"
     "       ffsr-plant --scenario FILE --standalone-steps N   (Simbody alone, no middleware: prints steps/s)\n"
     "       ffsr-plant --scenario FILE --replay STATE_CSV      (the same, replaying a run's applied torques)\n";
 
@@ -100,6 +100,14 @@ int main(int argc, char** argv) {
     ffsr::PlantNodeOptions options;
     options.run_id = args.required("run-id");
     options.debug = args.has("debug");
+    if (args.has("inject")) {  // fault injection for tests
+      const std::string inject = args.get("inject", "");
+      const auto colon = inject.find(':'), at = inject.find('@');
+      if (inject.rfind("drop-command:", 0) != 0 || at == std::string::npos || at < colon)
+        throw std::runtime_error("--inject: expected drop-command:CONTROLLER@STEP, got " + inject);
+      options.drop_command_of = inject.substr(colon + 1, at - colon - 1);
+      options.drop_command_step = std::stol(inject.substr(at + 1));
+    }
     ffsr::install_stop_handlers();
     ffsr::PlantNode node(scenario, options);
     return node.run();

@@ -40,6 +40,7 @@ PlantNode::PlantNode(const Scenario& scenario, const PlantNodeOptions& options)
       domain_(scenario.runtime.domain_id, options.run_id, kPlantId),
       state_writer_(domain_),
       announce_writer_(domain_),
+      event_writer_(domain_),
       grant_reader_(domain_),
       command_reader_(domain_) {
   for (const auto& channel : known_channels())
@@ -76,6 +77,7 @@ void PlantNode::on_grants() {
       spdlog::debug("plant: grant for step {} dropped at step {}", g.header.step, step_);
       continue;
     }
+    if (!grant_) grant_received_s_ = wall_seconds();
     if (!grant_ || g.revision > grant_->revision) grant_ = std::move(g);
     if (!timing_.empty() && !timing_.back().grant) timing_.back().grant = steady_ns();
   }
@@ -90,13 +92,20 @@ void PlantNode::on_commands() {
     if (!why && !scenario_.find_controller(c.header.writer_id)) why = "from a stranger (not a controller of this scenario)";
     if (!why) why = check_command_content(c, scenario_.robot);
     if (!why && commands_.count(c.header.writer_id)) why = "duplicate command for step " + std::to_string(step_);
+    if (!why && c.header.writer_id == options_.drop_command_of && c.header.step == options_.drop_command_step) {
+      spdlog::warn("plant: dropping the command of {} for step {} (--inject)", c.header.writer_id, step_);
+      continue;
+    }
     if (why) {
       ++rejected_;  // the orchestrator logs every rejection as an event
       spdlog::debug("plant: command from {} rejected: {}", c.header.writer_id, *why);
       continue;
     }
+    if (!timing_.empty()) {
+      timing_.back().last_command = steady_ns();
+      timing_.back().compute = c.compute_ns;
+    }
     commands_[c.header.writer_id] = std::move(c);
-    if (!timing_.empty()) timing_.back().last_command = steady_ns();
   }
   try_advance();
 }
@@ -145,17 +154,42 @@ void PlantNode::publish_state() {
   msg.plant = model_.snapshot();
   const int64_t t1 = timing_path_.empty() ? 0 : steady_ns();
   state_writer_.write(msg);
-  if (!timing_path_.empty()) timing_.push_back(StepTiming{step_, t0, t1, steady_ns(), 0, 0, 0});
+  if (!timing_path_.empty()) timing_.push_back(StepTiming{step_, t0, t1, steady_ns(), 0, 0, 0, 0});
 }
 
 void PlantNode::write_timing() const {
   if (timing_path_.empty()) return;
   std::ofstream out(timing_path_);
-  out << "step,published_ns,snapshot_ns,write_ns,grant_after_ns,last_command_after_ns,integrate_ns\n";
+  out << "step,published_ns,snapshot_ns,write_ns,grant_after_ns,last_command_after_ns,its_compute_ns,integrate_ns\n";
   for (const auto& t : timing_)
     out << t.step << ',' << t.published << ',' << t.snapshot - t.published << ',' << t.sent - t.snapshot << ','
-        << (t.grant ? t.grant - t.sent : -1) << ',' << (t.last_command ? t.last_command - t.sent : -1) << ','
+        << (t.grant ? t.grant - t.sent : -1) << ',' << (t.last_command ? t.last_command - t.sent : -1) << ',' << t.compute << ','
         << t.integrated << '\n';
+}
+
+/// The orchestrator sees the commands it received, not those the plant received: a controller
+/// killed in the middle of its write reaches one reader and not the other. So the plant says
+/// which commands it still lacks once it has held a grant for half the step timeout; the
+/// orchestrator then blames those controllers rather than the plant.
+void PlantNode::report_if_waiting(double now) {
+  if (!grant_ || stop_ || waiting_reported_ == step_ || now - grant_received_s_ < 0.5 * scenario_.runtime.step_timeout_s)
+    return;
+  std::vector<std::string> missing;
+  for (const auto& source : grant_->sources) {
+    if (source.kind != wire::SourceKind::Controller) continue;
+    auto it = commands_.find(source.controller);
+    if (it == commands_.end() || !command_values(it->second, source.channel)) missing.push_back(source.controller);
+  }
+  if (missing.empty()) return;
+  waiting_reported_ = step_;
+  std::string list;
+  for (const auto& id : missing) list += (list.empty() ? "\"" : ",\"") + id + "\"";
+  wire::EventMsg e;
+  e.header = wire::Header{options_.run_id, 0, step_, step_time_ns(step_, scenario_.dt_s), kPlantId};
+  e.kind = "plant_waiting";
+  e.json = "{\"missing\":[" + list + "],\"waited_s\":" + std::to_string(now - grant_received_s_) + "}";
+  event_writer_.write(e);
+  spdlog::warn("plant: holding the grant for step {} for {:.2f} s without the command of {}", step_, now - grant_received_s_, list);
 }
 
 void PlantNode::announce_if_changed() {
@@ -166,11 +200,14 @@ void PlantNode::announce_if_changed() {
   a.channels = known_channels();
   a.state_readers = state_writer_.matched_reader_ids();
   std::sort(a.state_readers.begin(), a.state_readers.end());
+  a.command_writers = command_reader_.matched_writer_ids();
+  std::sort(a.command_writers.begin(), a.command_writers.end());
   const auto grant_writers = grant_reader_.matched_writer_ids();
   a.ready = std::count(grant_writers.begin(), grant_writers.end(), kOrchestratorId) > 0;
   a.pid = static_cast<int32_t>(getpid());
   a.host = hostname();
-  if (last_announcement_ && last_announcement_->ready == a.ready && last_announcement_->state_readers == a.state_readers)
+  if (last_announcement_ && last_announcement_->ready == a.ready && last_announcement_->state_readers == a.state_readers &&
+      last_announcement_->command_writers == a.command_writers)
     return;
   announce_writer_.write(a);
   last_announcement_ = a;
@@ -194,6 +231,7 @@ int PlantNode::run() {
       announce_if_changed();
       const double now = wall_seconds();
       if (!options_.debug) {
+        report_if_waiting(now);
         if (step_ < 0 && now - started > scenario_.runtime.start_timeout_s + silent_limit_s) {
           spdlog::error("plant: no start grant from the orchestrator after {:.0f} s; exiting", now - started);
           return 1;

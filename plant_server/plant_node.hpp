@@ -17,6 +17,11 @@ namespace ffsr {
 struct PlantNodeOptions {
   std::string run_id;
   bool debug = false;  // no wall-clock timeouts
+  // Fault injection for tests: the command of this controller for this step is dropped on
+  // arrival, as if lost in transit (its writer died between sending to the orchestrator and
+  // sending to the plant).
+  std::string drop_command_of;
+  int64_t drop_command_step = -1;
 };
 
 class PlantNode {
@@ -32,6 +37,7 @@ class PlantNode {
   void try_advance();  // mu_ held
   void publish_state();
   void announce_if_changed();
+  void report_if_waiting(double now);  // mu_ held
 
   const Scenario& scenario_;
   PlantNodeOptions options_;
@@ -40,11 +46,14 @@ class PlantNode {
   wire::Domain domain_;
   wire::Writer<wire::StateMsg> state_writer_;
   wire::Writer<wire::AnnouncementMsg> announce_writer_;
+  wire::Writer<wire::EventMsg> event_writer_;
   wire::Reader<wire::GrantMsg> grant_reader_;
   wire::Reader<wire::CommandMsg> command_reader_;
 
   int64_t step_ = -1;  // -1: not started
   std::optional<wire::GrantMsg> grant_;
+  double grant_received_s_ = 0;
+  int64_t waiting_reported_ = -1;  // the step whose missing commands were last reported
   std::map<std::string, wire::CommandMsg> commands_;  // for step_, by controller id
   std::map<std::string, std::vector<double>> last_applied_;
   std::string phase_;
@@ -57,7 +66,7 @@ class PlantNode {
   // Per-step wall-clock trace (steady clock, ns) written at exit when FFSR_PLANT_TIMING names
   // a file: where the lockstep time goes (scripts/benchmark.py reports it).
   struct StepTiming {
-    int64_t step = 0, published = 0, snapshot = 0, sent = 0, grant = 0, last_command = 0, integrated = 0;
+    int64_t step = 0, published = 0, snapshot = 0, sent = 0, grant = 0, last_command = 0, compute = 0, integrated = 0;
   };
   void write_timing() const;
   std::string timing_path_;

@@ -47,6 +47,30 @@ def kinetic_energy_sum(state_csv):
     return sum(float(r[i]) for r in rows[2:])
 
 
+TIMING_FIELDS = [  # FFSR_PLANT_TIMING columns, in step order
+    ("snapshot_ns", "the plant fills State{k} (Simbody kinematics, momentum; physics work)"),
+    ("write_ns", "the plant's dds_write of State{k} to its readers"),
+    ("grant_after_ns", "from the end of that write to the orchestrator's grant"),
+    ("last_command_after_ns", "from the end of that write to the last controller command"),
+    ("its_compute_ns", "of which the controller's control law (compute_ns in its Command)"),
+    ("integrate_ns", "the plant integrates step k (physics work)"),
+]
+
+
+def plant_timing(path):
+    """Per-step medians and means [us] of the plant's trace, and the median step period."""
+    with open(path) as f:
+        rows = list(csv.DictReader(f))[5:]  # the first steps include warm-up
+    out = {}
+    for k, _ in TIMING_FIELDS:
+        v = [int(r[k]) / 1e3 for r in rows if int(r[k]) >= 0]
+        out[k] = (statistics.median(v), statistics.mean(v))
+    pub = [int(r["published_ns"]) for r in rows]
+    per = [(b - a) / 1e3 for a, b in zip(pub, pub[1:])]
+    out["period"] = (statistics.median(per), statistics.mean(per))
+    return out
+
+
 def main():
     p = argparse.ArgumentParser()
     p.add_argument("--bin", default=os.path.join(ROOT, "build", "bin"))
@@ -59,10 +83,13 @@ def main():
     work = os.path.join(ROOT, "results", "benchmark")
     os.makedirs(work, exist_ok=True)
 
-    multi, alone, rt_small, rt_state = [], [], [], []
+    multi, alone, rt_small, rt_state, traces = [], [], [], [], []
     for rep in range(a.reps):
         out = os.path.join(work, "run%d" % rep)
-        r = sh([os.path.join(a.bin, "ffsr"), "run", a.scenario, "--out", out, "--quiet"], env=env)
+        trace = os.path.join(work, "plant_timing%d.csv" % rep)
+        r = sh([os.path.join(a.bin, "ffsr"), "run", a.scenario, "--out", out, "--quiet"],
+               env=dict(env, FFSR_PLANT_TIMING=trace))
+        traces.append(plant_timing(trace))
         s = json.load(open(os.path.join(out, "summary.json")))
         if s["end_reason"] != "completed":
             sys.exit("benchmark run did not complete:\n" + r.stdout)
@@ -82,6 +109,8 @@ def main():
     overhead_us = 1e6 / m - 1e6 / pa
     per_rep = [1e6 / x - 1e6 / y for x, y in zip(multi, alone)]
     uname = sh(["uname", "-srm"]).stdout.strip()
+    med = lambda k, i: statistics.median(t[k][i] for t in traces)
+    breakdown = "\n".join("| %s | %.1f | %.1f |" % (what, med(k, 0), med(k, 1)) for k, what in TIMING_FIELDS)
     cpus = os.cpu_count()
     text = f"""# Performance: lockstep overhead
 
@@ -108,6 +137,23 @@ difference is the middleware and the protocol: per step, State to the controller
 orchestrator, Command and Grant back to the plant (one round trip on the critical path), plus the
 controllers' control laws, the orchestrator's guard evaluation and recording, and the context
 switches of {3 + 2} processes on {cpus} cores.
+
+## Where a step's time goes
+
+The plant's own per-step trace (`FFSR_PLANT_TIMING=FILE ffsr run ...`, steady clock, one row per
+step) in the same runs; medians over the repetitions of each run's median and mean, in us:
+
+| part of step k | median | mean |
+|---|---|---|
+{breakdown}
+| step period (State{{k}} to State{{k+1}}) | {med("period", 0):.1f} | {med("period", 1):.1f} |
+
+The plant waits for both the grant and the commands, which are computed in parallel; the
+longer of the two waits, plus the write, is the middleware's share of a step. A reliable
+ping-pong between two idle processes is (b); a step needs one such round trip from the
+plant to the slower of its two answerers, with a third process (the other answerer)
+competing for the same {cpus} cores, and the means carry the tail of every wake-up that lands
+on a busy core.
 """
     with open(a.out, "w") as f:
         f.write(text)

@@ -295,6 +295,10 @@ def main():
         avsc_h[frac] = R.run("setpoint_avsc_hmax_%02d" % int(100 * frac),
                              variant(base["avsc"], h_max=[frac * m for m in mm]))
 
+    # The thesis's uncertainty as printed (seed L5560): B = -0.95 B_hat besides A = 1.1 A_hat,
+    # posed as an error of the controllers' model (coriolis_scale; the plant stays physical).
+    thesis_b = {law: R.run("setpoint_%s_thesis_B" % law, variant(base[law], coriolis_scale=THESIS_B_SCALE)) for law in LAWS}
+
     print("ASMC calibration grid (tau_max x f_scale)")
     grid = {}
     for tm in CAL_TAU:
@@ -321,6 +325,12 @@ def main():
         runs["tr", law] = R.run("tracking_" + law, config("ch4_tracking_" + law))
     for law in ("csmc", "asmc"):
         runs["tr500", law] = R.run("tracking_%s_500Hz" % law, variant(config("ch4_tracking_" + law), dt=0.002))
+    for law in LAWS:
+        runs["trB", law] = R.run("tracking_%s_thesis_B" % law,
+                                 variant(config("ch4_tracking_" + law), coriolis_scale=THESIS_B_SCALE))
+    for law in ("csmc", "asmc"):
+        runs["trB500", law] = R.run("tracking_%s_thesis_B_500Hz" % law,
+                                    variant(config("ch4_tracking_" + law), dt=0.002, coriolis_scale=THESIS_B_SCALE))
 
     print("task space (§4.6.3)")
     for sc in ("s1", "s2"):
@@ -565,7 +575,8 @@ def main():
     print("page")
     peak = {law: np.abs(runs["sp", law].torques()).max(axis=1) for law in LAWS}
     mom = [(n, r.momentum()) for n, r in
-           list(runs.items()) + [(k, v) for k, v in var.items()] + [(("avsc_h", f), v) for f, v in avsc_h.items()]]
+           list(runs.items()) + [(k, v) for k, v in var.items()] + [(("avsc_h", f), v) for f, v in avsc_h.items()]
+           + [(("thesis_B", law), v) for law, v in thesis_b.items()]]
     worst_mom = max([m[1][0] for m in mom] + [m[0] for m in extra_momentum])
     worst_L0 = max([m[1][1] for m in mom] + [m[1] for m in extra_momentum])
     best_cal = min(grid, key=lambda k: grid[k][0])
@@ -636,7 +647,7 @@ def main():
          "`lambda` [4, 6, 4, 2.5, 2.5, 3.5], `epsilon_r_deg_s` 0.1 (joint space), `reference` setpoint / quintic / "
          "endpoint_quintic (joint space), `goal_deg`, `start_deg`, `duration_s` 30, `start_time_s` 0, `ee_goal_m`, "
          "`attitude_goal_deg`, `mass_scale`, `inertia_scale`, `wheel_mass_in_cm` (\"true\"), `jacobian_scale_M`, "
-         "`jacobian_scale_S`"],
+         "`jacobian_scale_S`, `coriolis_scale` 1"],
     ]) + "\n")
     md.append("Channel order: joint space (φ1, φ2, φ3, α, β, γ), task space (α, β, γ, x, y, z). Each controller "
               "drives both the `joints` and the `wheels` channel and publishes per channel: x_d, e1, e2, τ*, σ, the "
@@ -667,6 +678,22 @@ def main():
     md.append(table(["channel", "ASMC thesis", "ASMC ours", "AVSC thesis", "AVSC ours"], rows) + "\n")
     md.append("Peak |τ| [N m] (τ1, τ2, τ3, τ_wx, τ_wy, τ_wz): " + "; ".join(
         "%s %s" % (law.upper(), ", ".join("%.1f" % x for x in peak[law])) for law in LAWS) + ".\n")
+    tsb = {law: settling_times(thesis_b[law]) for law in LAWS}
+    md.append("**The thesis's uncertainty as printed.** The table above poses A = 1.1 Â physically, which gives "
+              "B = 1.1 B̂. Seed L5560 sets B = -0.95 B̂; no physical plant gives that, but it can be posed as an error "
+              "of the controllers' model alone: `coriolis_scale` = -1.1/0.95 multiplies their B̂ (the plant is "
+              "unchanged). Settling times [s] and the difference to Table 4.3:\n")
+    rows = []
+    for i in range(6):
+        row = [CH_TEX[i]]
+        for law in LAWS:
+            row += [sec(tsb[law][i]), pct(tsb[law][i], THESIS[law][i])]
+        rows.append(row)
+    md.append(table(["channel", "CSMC", "diff", "ASMC", "diff", "AVSC", "diff"], rows) + "\n")
+    md.append("Posed this way CSMC is further from the thesis (largest difference %.1f %% against %.1f %%), so the "
+              "comparison above keeps the physical posing; both are run every time.\n"
+              % (max(abs(100 * (x - y) / y) for x, y in zip(tsb["csmc"], THESIS["csmc"])),
+                 max(abs(100 * (x - y) / y) for x, y in zip(ts["csmc"], THESIS["csmc"]))))
     md.append("![errors](%s)\n\n![phase plane](%s)\n\n![gains](%s)\n\n![torques](%s)\n" %
               (fig_files["errors"], fig_files["phase"], fig_files["gains"], fig_files["torques"]))
 
@@ -805,8 +832,13 @@ def main():
     te5 = {law: np.abs(tracking_errors(runs["tr500", law])).max(axis=1) for law in ("csmc", "asmc")}
     rows = [[law.upper() + " 100 Hz"] + ["%.1e" % x for x in te[law]] for law in LAWS]
     rows += [[law.upper() + " 500 Hz"] + ["%.1e" % x for x in te5[law]] for law in ("csmc", "asmc")]
+    teB = {law: np.abs(tracking_errors(runs["trB", law])).max(axis=1) for law in LAWS}
+    teB5 = {law: np.abs(tracking_errors(runs["trB500", law])).max(axis=1) for law in ("csmc", "asmc")}
+    rows += [[law.upper() + " 100 Hz, B = -0.95 B̂"] + ["%.1e" % x for x in teB[law]] for law in LAWS]
+    rows += [[law.upper() + " 500 Hz, B = -0.95 B̂"] + ["%.1e" % x for x in teB5[law]] for law in ("csmc", "asmc")]
     rows.append(["thesis (all)", "small", "small", "small", "~1e-3", "~1e-5", "~1e-2"])
-    md.append("Largest |e| [deg] over the 30 s quintic (A = 1.1 Â):\n")
+    md.append("Largest |e| [deg] over the 30 s quintic (A = 1.1 Â; the rows marked B = -0.95 B̂ add the thesis's "
+              "Coriolis error to the controllers' model, `coriolis_scale` = -1.1/0.95):\n")
     md.append(table(["run"] + CH_TEX, rows) + "\n")
     md.append("![tracking](%s)\n\n![tracking torques](%s)\n" % (fig_files["tracking"], fig_files["tracking_torques"]))
     same = max(np.abs(tracking_errors(runs["tr", "csmc"]) - tracking_errors(runs["tr", "avsc"])).max(axis=1))
@@ -824,6 +856,15 @@ def main():
               % (", ".join("%.0e" % x for x in te["csmc"][3:]),
                  "%.0f-%.0f %%" % (100 * min(te5["asmc"] / te5["csmc"]), 100 * max(te5["asmc"] / te5["csmc"])),
                  "%.0f %%" % (100 * max(te["asmc"][:3] / te["csmc"][:3]))))
+    md.append("With the thesis's B = -0.95 B̂ in the controllers' model the attitude errors grow to %s deg (CSMC; "
+              "thesis ~1e-3, 1e-5, 1e-2): roll within a factor %.1f of the thesis, yaw %.0f× and pitch %.0f× smaller, "
+              "the remaining gap being the unknown goal posture (the Coriolis error scales with the joint speeds "
+              "along the thesis's path). ASMC against CSMC under this error: %s of CSMC's largest error at 100 Hz "
+              "(φ1..γ), %s at 500 Hz.\n"
+              % (", ".join("%.0e" % x for x in teB["csmc"][3:]), 1e-3 / teB["csmc"][3], 1e-2 / teB["csmc"][5],
+                 1e-5 / teB["csmc"][4],
+                 ", ".join("%.0f %%" % (100 * a / c) for a, c in zip(teB["asmc"], teB["csmc"])),
+                 ", ".join("%.0f %%" % (100 * a / c) for a, c in zip(teB5["asmc"], teB5["csmc"]))))
 
     # Task space.
     md.append("## Task space vs joint space end-point control (§4.6.3, Table 4.4)\n")
@@ -885,9 +926,11 @@ def main():
         "than CSMC**, and its joint torque peaks are %.0f-%.0f× CSMC's, not \"similar ranges\"."
         % (", ".join(pct(ts["asmc"][i], THESIS["asmc"][i]) for i in range(6)),
            min(peak["asmc"][:3] / peak["csmc"][:3]), max(peak["asmc"][:3] / peak["csmc"][:3])),
-        "- **Tracking error orders**: ours are %s smaller (roll, pitch, yaw), because the thesis's B = -0.95 B̂ is not physical and "
-        "its goal posture is unknown; **ASMC most accurate** only at 500 Hz, not at 100 Hz (sampled boundary layer)."
-        % ", ".join("%.0f×" % (o / x) for o, x in zip([1e-3, 1e-5, 1e-2], te["csmc"][3:])),
+        "- **Tracking error orders**: with the physical model error ours are %s smaller (roll, pitch, yaw); with the "
+        "thesis's B = -0.95 B̂ posed in the controllers' model, %s smaller (roll of the thesis's order; the goal "
+        "posture is unknown); **ASMC most accurate** only at 500 Hz, not at 100 Hz (sampled boundary layer)."
+        % (", ".join("%.0f×" % (o / x) for o, x in zip([1e-3, 1e-5, 1e-2], te["csmc"][3:])),
+           ", ".join("%.1f×" % (o / x) for o, x in zip([1e-3, 1e-5, 1e-2], teB["csmc"][3:]))),
         "- **Fig 4.9**: the printed energy integrand integrates to zero over any rest-to-rest manoeuvre, so the "
         "figure must use |·|; with |·| the maximum is at λ = %g, not 2." % emax_abs,
         "- **Figs 4.14, 4.15, 4.19** (desired motions, postures): the thesis gives them only as pictures; the "
@@ -919,6 +962,8 @@ def calibrated_defaults():
 
 
 CALIBRATED_DEFAULTS = calibrated_defaults()
+# B = -0.95 B_hat on top of the scales' B_hat = B / 1.1 (seed L5560).
+THESIS_B_SCALE = -1.1 / 0.95
 
 if __name__ == "__main__":
     main()

@@ -1,6 +1,10 @@
 // Cyclone DDS C API behind the plain message structs of wire.hpp.
 #include "ffsr/wire.hpp"
 
+#include <limits.h>
+#include <stdlib.h>
+#include <unistd.h>
+
 #include <dds/dds.h>
 
 #include <cstdlib>
@@ -280,12 +284,13 @@ template <> struct Traits<AnnouncementMsg> {
     c.channels = seq_str(sc, m.channels);
     c.ready = m.ready;
     c.state_readers = seq_str(sc, m.state_readers);
+    c.command_writers = seq_str(sc, m.command_writers);
     c.pid = m.pid;
     c.host = cstr(m.host);
   }
   static void from(const C& c, AnnouncementMsg& m) {
     m = AnnouncementMsg{str(c.participant_id), str(c.run_id), str(c.role), str(c.controller_type), vec(c.channels),
-                        c.ready, vec(c.state_readers), c.pid, str(c.host)};
+                        c.ready, vec(c.state_readers), vec(c.command_writers), c.pid, str(c.host)};
   }
 };
 
@@ -407,11 +412,26 @@ void ensure_config() {
 }  // namespace
 
 std::string default_dds_config_path() {
+  // Next to the executables first (build/bin -> configs/, or an installed tree), so that a
+  // moved or copied build finds its own file; the source tree it was built from last.
+  std::vector<std::string> candidates;
+  char exe[4096];
+  const ssize_t n = readlink("/proc/self/exe", exe, sizeof exe - 1);
+  if (n > 0) {
+    std::string dir(exe, static_cast<size_t>(n));
+    dir = dir.substr(0, dir.rfind('/'));
+    candidates = {dir + "/../../configs/dds/localhost.xml", dir + "/../configs/dds/localhost.xml",
+                  dir + "/../share/ffsr/localhost.xml"};
+  }
 #ifdef FFSR_DEFAULT_DDS_CONFIG
-  return FFSR_DEFAULT_DDS_CONFIG;
-#else
-  return "configs/dds/localhost.xml";
+  candidates.push_back(FFSR_DEFAULT_DDS_CONFIG);
 #endif
+  for (const auto& c : candidates)
+    if (access(c.c_str(), R_OK) == 0) {
+      char real[4096];
+      return realpath(c.c_str(), real) ? std::string(real) : c;
+    }
+  return "configs/dds/localhost.xml";
 }
 
 Domain::Domain(int domain_id, const std::string& run_id, const std::string& participant_id)
@@ -477,6 +497,9 @@ template <class Msg>
 Reader<Msg>::Reader(Domain& domain, Delivery delivery) {
   dds_entity_t topic = make_topic<Msg>(domain.participant_handle());
   dds_qos_t* qos = make_qos(Traits<Msg>::durability, delivery, domain.participant_id());
+  // Never its own participant's samples: the orchestrator reads the event topic it also writes,
+  // and a local sample would run this reader's listener inside the writer's call.
+  dds_qset_ignorelocal(qos, DDS_IGNORELOCAL_PARTICIPANT);
   reader_ = dds_create_reader(domain.subscriber_handle(), topic, qos, nullptr);
   dds_delete_qos(qos);
   check(reader_, Traits<Msg>::topic);

@@ -203,7 +203,7 @@ Reference joint_reference_of_task_path(NominalModel& nominal, const Eigen::Vecto
 }
 
 const std::vector<std::string> kCommonKeys = {
-    "mass_scale", "inertia_scale", "wheel_mass_in_cm", "jacobian_scale_M", "jacobian_scale_S", "lambda",
+    "mass_scale", "inertia_scale", "wheel_mass_in_cm", "jacobian_scale_M", "jacobian_scale_S", "coriolis_scale", "lambda",
     "epsilon_r_rad_s", "epsilon_attitude_rad_s", "epsilon_ee_m_s", "reference", "goal_rad", "start_rad",
     "duration_s", "start_time_s", "ee_goal_m", "attitude_goal_rad"};
 
@@ -217,6 +217,7 @@ smc::NominalModelOptions model_options(const Params& p, const Scenario& scenario
   o.euler_sequence = euler_sequence_from_string(scenario.initial.euler_sequence);
   o.jacobian_scale_M = p.scalar("jacobian_scale_M", 1.0, 0.0);
   o.jacobian_scale_S = p.scalar("jacobian_scale_S", 1.0, 0.0);
+  o.coriolis_scale = p.any_scalar("coriolis_scale", 1.0);
   return o;
 }
 

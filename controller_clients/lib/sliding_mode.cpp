@@ -186,11 +186,13 @@ NominalModel::NominalModel(const RobotSpec& robot, const NominalModelOptions& op
       ws_(model_),
       space_(space),
       js_M_(options.jacobian_scale_M),
-      js_S_(options.jacobian_scale_S) {
+      js_S_(options.jacobian_scale_S),
+      coriolis_scale_(options.coriolis_scale) {
   if (space == Space::Task && model_.n_joints != 3)
     throw std::invalid_argument("task space X = [Phi_S; P_e] needs exactly 3 joints, the robot has " +
                                 std::to_string(model_.n_joints));
   if (!(js_M_ > 0) || !(js_S_ > 0)) throw std::invalid_argument("Jacobian scales must be > 0");
+  if (!std::isfinite(coriolis_scale_)) throw std::invalid_argument("coriolis_scale must be finite");
   const int d = model_.dof();
   q_.setZero(d);
   q_dot_.setZero(d);
@@ -257,12 +259,12 @@ void NominalModel::evaluate(const Eigen::VectorXd& q, const Eigen::VectorXd& q_d
 void NominalModel::finish() {
   if (space_ == Space::Joint) {
     A_ = ws_.A;
-    B_ = ws_.B;
+    B_ = coriolis_scale_ * ws_.B;
   } else {
     // (4.71)-(4.72), Table 4.4: A~_hat = A_hat N~^-1, B~_hat = B_hat N~^-1 - A_hat N~^-1 N~' N~^-1.
     // Fixed 6 x 6 (task space is n = 3 only): small products on the stack, no heap.
     using Mat6 = Eigen::Matrix<double, 6, 6>;
-    const Mat6 A = ws_.A, B = ws_.B;
+    const Mat6 A = ws_.A, B = coriolis_scale_ * ws_.B;
     const Mat6 A_t = A * N_t_inv_;
     const Mat6 NdN = N_t_dot_ * N_t_inv_;
     A_ = A_t;

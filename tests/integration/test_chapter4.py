@@ -151,8 +151,21 @@ thesis_orders = [1e-3, 1e-5, 1e-2]  # roll, pitch, yaw (seed L5809-5813)
 for law in ("csmc", "asmc", "avsc"):
     h.check(all(track[law][3 + k] <= thesis_orders[k] for k in range(3)),
             "tracking %s: attitude held at least as accurately as the thesis's 1e-3 / 1e-5 / 1e-2 deg" % law)
-print("  not claimed: the thesis's error orders themselves (ours are smaller; the thesis's B = -0.95 B_hat "
-      "cannot be posed on a physical plant)")
+# The thesis's uncertainty as printed, B = -0.95 B_hat, posed in the controllers' model only
+# (coriolis_scale = -1.1/0.95 on top of the 1/1.1 scales): the roll error comes out at the
+# thesis's order, 1e-3 deg; pitch and yaw stay smaller (printed, not claimed).
+sc = config("ch4_tracking_csmc")
+sc["controllers"][0]["params"]["coriolis_scale"] = -1.1 / 0.95
+rows, _, _ = run("ch4_tracking_csmc_thesis_B", sc)
+tb = tracking_errors(rows)
+print("  tracking csmc, B = -0.95 B_hat in the model, largest |e| [deg]: %s"
+      % " ".join("%s %.1e" % (c, x) for c, x in zip(CH, tb)))
+h.check(1e-4 <= tb[3] <= 1e-2, "tracking csmc with the thesis's B = -0.95 B_hat: roll error of the thesis's order "
+        "1e-3 deg (%.1e)" % tb[3])
+h.check(all(tb[3 + k] > 3 * track["csmc"][3 + k] for k in range(3)),
+        "the Coriolis model error makes every attitude error larger than with the physical posing")
+print("  not claimed: pitch and yaw of the thesis's orders (ours %.0e and %.0e vs 1e-5 and 1e-2 deg; the goal "
+      "posture of Fig 4.14 is unknown)" % (tb[4], tb[5]))
 h.check(max(abs(a - b) for a, b in zip(track["csmc"], track["avsc"])) < 1e-9,
         "tracking: AVSC stays in Phase III, so its run overlaps CSMC's")
 # ASMC's accuracy needs a boundary layer stiffer than a 100 Hz law can hold: at 500 Hz it is the most

@@ -131,25 +131,51 @@ h.check(h.state_rows(out_dir) >= 800, "orchestrator killed: state.csv keeps the 
 left = subprocess.run(["pgrep", "-f", "--", "--run-id " + rid], stdout=subprocess.PIPE, text=True).stdout.split()
 h.check(not left, "orchestrator killed: no process of the run is left (%s)" % left)
 
-# A misbehaving controller: non-finite torques are never applied; the sender is named.
-rid = h.run_id("nan")
-out_dir = os.path.join(d, "nan")
-path = scenario_with("nan", joints="hold")
-procs = [subprocess.Popen([os.path.join(h.BIN, "ffsr-orchestrator"), "--scenario", path, "--run-id", rid, "--out", out_dir],
-                          env=h.ENV, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)]
-for exe, extra in (("ffsr-plant", []), ("ffsr-controller", ["--id", "attitude_pd"]),
-                   ("ffsr-controller", ["--id", "joint_pd", "--inject", "nan@300"]), ("ffsr-controller", ["--id", "joint_pd_b"])):
-    procs.append(subprocess.Popen([os.path.join(h.BIN, exe), "--scenario", path, "--run-id", rid] + extra,
-                                  env=h.ENV, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
-code = procs[0].wait(timeout=120)
-for p in procs[1:]:
-    try:
-        p.wait(timeout=10)
-    except subprocess.TimeoutExpired:
-        p.kill()
+def run_processes(name, path, plant_extra=(), joint_extra=()):
+    """Starts every process of `path` by hand (so that each can get its own flags); returns
+    (orchestrator exit code, its output, the results folder)."""
+    rid = h.run_id(name)
+    out_dir = os.path.join(d, name)
+    procs = [subprocess.Popen([os.path.join(h.BIN, "ffsr-orchestrator"), "--scenario", path, "--run-id", rid, "--out", out_dir],
+                              env=h.ENV, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)]
+    for exe, extra in (("ffsr-plant", list(plant_extra)), ("ffsr-controller", ["--id", "attitude_pd"]),
+                       ("ffsr-controller", ["--id", "joint_pd"] + list(joint_extra)), ("ffsr-controller", ["--id", "joint_pd_b"])):
+        procs.append(subprocess.Popen([os.path.join(h.BIN, exe), "--scenario", path, "--run-id", rid] + extra,
+                                      env=h.ENV, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+    code = procs[0].wait(timeout=120)
+    for p in procs[1:]:
+        try:
+            p.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            p.kill()
+    return code, procs[0].stdout.read(), out_dir
+
+
+# A controller that dies in the middle of its write reaches the orchestrator but not the plant.
+# The plant reports the command it lacks, so the controller is blamed, not the plant
+# (`--inject drop-command:` makes the plant drop it on arrival, as if lost).
+code, out, out_dir = run_processes("lost_abort", scenario_with("lost_abort"), plant_extra=["--inject", "drop-command:joint_pd@300"])
 s = h.read_summary(out_dir)
 f = s["faults"][0] if s and s["faults"] else {}
-h.check(code == 0 and s["end_reason"] == "completed", "NaN: the run completes under hold", procs[0].stdout.read())
+h.check(code == 2 and s and s["end_reason"] == "fault" and f.get("participant") == "joint_pd" and f.get("step") == 300
+        and "not the plant" in f.get("detail", ""),
+        "lost command, abort: joint_pd is named at step 300, not the plant (%s)" % f, out[-2000:])
+waiting = [e for e in h.read_events(out_dir) if e["kind"] == "plant_waiting"]
+h.check(waiting and waiting[0]["step"] == 300 and waiting[0]["missing"] == ["joint_pd"],
+        "lost command: the plant's report is in events.jsonl (%s)" % waiting)
+code, out, out_dir = run_processes("lost_hold", scenario_with("lost_hold", joints="hold"),
+                                   plant_extra=["--inject", "drop-command:joint_pd@300"])
+s = h.read_summary(out_dir)
+names, rows = h.read_state(out_dir)
+h.check(code == 0 and s and s["end_reason"] == "completed" and s["faults"] and s["faults"][0]["policy"] == "hold"
+        and all(r["joint_torque_1"] == rows[300]["joint_torque_1"] for r in rows[301:]),
+        "lost command, hold: the run completes and holds the joints from step 300", out[-2000:])
+
+# A misbehaving controller: non-finite torques are never applied; the sender is named.
+code, out, out_dir = run_processes("nan", scenario_with("nan", joints="hold"), joint_extra=["--inject", "nan@300"])
+s = h.read_summary(out_dir)
+f = s["faults"][0] if s and s["faults"] else {}
+h.check(code == 0 and s["end_reason"] == "completed", "NaN: the run completes under hold", out)
 h.check(f.get("participant") == "joint_pd" and f.get("kind") == "misbehaving" and f.get("step") == 300
         and "not finite" in f.get("detail", ""), "NaN: joint_pd named as misbehaving at step 300", f)
 names, rows = h.read_state(out_dir)

@@ -75,6 +75,7 @@ struct AnnouncementMsg {
   std::vector<std::string> channels;
   bool ready = false;
   std::vector<std::string> state_readers;
+  std::vector<std::string> command_writers;
   int32_t pid = 0;
   std::string host;
 };

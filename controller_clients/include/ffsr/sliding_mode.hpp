@@ -175,11 +175,16 @@ struct Quintic {
 /// mass_scale = inertia_scale = 1/1.1 (H, A, B all scale with a uniform scale; seed L5560 and
 /// Table 4.4). The Jacobian scales multiply the nominal J_M and J_S of N~ (Table 4.4: J_M =
 /// 1.03 J_M_hat means jacobian_scale_M = 1/1.03); they touch task-space quantities only.
+/// coriolis_scale multiplies the nominal B_hat after the scaled model is evaluated: a model
+/// error that no physical parameter set gives, such as the thesis's B = -0.95 B_hat (seed
+/// L5560) on top of A = 1.1 A_hat: B_hat = B / 1.1 from the scales, so coriolis_scale =
+/// -1.1 / 0.95 makes B = -0.95 B_hat.
 struct NominalModelOptions {
   double mass_scale = 1, inertia_scale = 1;
   bool wheel_mass_in_cm = true;   // the plant's physics (the wheels are point masses at the base CM)
   EulerSequence euler_sequence = EulerSequence::XYZ;
   double jacobian_scale_M = 1, jacobian_scale_S = 1;
+  double coriolis_scale = 1;
 };
 
 /// The nominal model a decoupled controller carries, evaluated at the measured state, and the
@@ -235,7 +240,7 @@ class NominalModel {
   RobotModel model_;
   RobotWorkspace ws_;
   Space space_;
-  double js_M_, js_S_;
+  double js_M_, js_S_, coriolis_scale_;
   Eigen::VectorXd q_, q_dot_, X_, X_dot_;
   Eigen::MatrixXd A_, B_, A_inv_, identity_;
   Eigen::VectorXd f_bar_, tmp_;
