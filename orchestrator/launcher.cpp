@@ -1,5 +1,5 @@
 // ffsr: the launcher and control tool.
-//   ffsr run SCENARIO [--out DIR] [--run-id ID] [--paused] [--debug] [--quiet]
+//   ffsr run SCENARIO [--out DIR] [--run-id ID] [--paused] [--debug] [--quiet] [--no-mcap]
 //   ffsr ctl pause|resume|step N|run-to T|stop|status|assign CH ID [--at-step K]|shadow CH ID|unshadow CH ID [--run ID]
 //   ffsr validate SCENARIO
 #include <fcntl.h>
@@ -30,7 +30,7 @@ namespace {
 
 const char* kUsage =
     "usage:\n"
-    "  ffsr run SCENARIO [--out DIR] [--run-id ID] [--paused] [--debug] [--quiet]\n"
+    "  ffsr run SCENARIO [--out DIR] [--run-id ID] [--paused] [--debug] [--quiet] [--no-mcap]\n"
     "      start every process of the scenario (localhost-only DDS), show progress, write DIR\n"
     "  ffsr ctl VERB [ARGS] [--run RUN_ID]   act on a running run:\n"
     "      pause | resume | step N | run-to T_S | stop | status\n"
@@ -162,6 +162,7 @@ int cmd_run(const Args& args) {
   };
   std::vector<std::string> orch_args = {"--scenario", scenario_path, "--run-id", run_id, "--out", out};
   if (args.has("paused")) orch_args.push_back("--paused");
+  if (args.has("no-mcap")) orch_args.push_back("--no-mcap");
   start("orchestrator", "ffsr-orchestrator", orch_args);
   start("plant", "ffsr-plant", {"--scenario", scenario_path, "--run-id", run_id});
   for (const auto& c : scenario.controllers)
@@ -276,7 +277,7 @@ int cmd_ctl(const Args& args) {
 
 int main(int argc, char** argv) {
   try {
-    ffsr::Args args(argc, argv, {"paused", "debug", "quiet", "help"});
+    ffsr::Args args(argc, argv, {"paused", "debug", "quiet", "no-mcap", "help"});
     const auto& pos = args.positional();
     if (args.has("help") || pos.empty()) {
       std::cout << ffsr::kUsage;

@@ -8,13 +8,13 @@
 
 namespace {
 const char* kUsage =
-    "usage: ffsr-orchestrator --scenario FILE --run-id ID --out DIR [--paused] [--debug]\n"
+    "usage: ffsr-orchestrator --scenario FILE --run-id ID --out DIR [--paused] [--debug] [--no-mcap]\n"
     "exit status: 0 completed, 1 error, 2 fault, 3 stopped\n";
 }
 
 int main(int argc, char** argv) {
   try {
-    ffsr::Args args(argc, argv, {"debug", "paused", "help"});
+    ffsr::Args args(argc, argv, {"debug", "paused", "no-mcap", "help"});
     if (args.has("help")) {
       std::cout << kUsage;
       return 0;
@@ -25,6 +25,7 @@ int main(int argc, char** argv) {
     options.out_dir = args.required("out");
     options.debug = args.has("debug");
     options.start_paused = args.has("paused");
+    options.mcap = !args.has("no-mcap");
     if (!ffsr::valid_run_id(options.run_id)) throw std::runtime_error("--run-id: expected [A-Za-z0-9_]+, got " + options.run_id);
     const ffsr::Scenario scenario = ffsr::load_scenario(options.scenario_path);
     ffsr::install_stop_handlers();

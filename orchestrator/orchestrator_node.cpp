@@ -32,7 +32,7 @@ const char* policy_name(FaultPolicy p) {
 OrchestratorNode::OrchestratorNode(const Scenario& scenario, const OrchestratorOptions& options)
     : scenario_(scenario),
       options_(options),
-      recorder_(options.out_dir, scenario),
+      recorder_(options.out_dir, scenario, options.mcap),
       phases_(scenario),
       domain_(scenario.runtime.domain_id, options.run_id, kOrchestratorId),
       grant_writer_(domain_),

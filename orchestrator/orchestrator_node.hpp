@@ -25,6 +25,7 @@ struct OrchestratorOptions {
   std::string scenario_path;
   bool debug = false;         // no wall-clock timeouts
   bool start_paused = false;  // hold at step 0 until `ffsr ctl resume`
+  bool mcap = true;           // also write run.mcap
 };
 
 class OrchestratorNode {

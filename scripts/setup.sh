@@ -20,5 +20,18 @@ if [ ${#missing[@]} -gt 0 ]; then
   DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq "${missing[@]}" >/dev/null
 fi
 
+# The reference MCAP reader (@mcap/core, npm) that tests/integration/test_mcap.py checks
+# run.mcap with. Nothing else needs it: a failure here only fails that test, loudly.
+MCAP_JS=.tools/mcap/node_modules/@mcap/core
+if [ ! -d "$MCAP_JS" ]; then
+  if ! command -v npm >/dev/null; then
+    SUDO=""; [ "$(id -u)" -eq 0 ] || SUDO="sudo"
+    DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq nodejs npm >/dev/null || true
+  fi
+  mkdir -p .tools/mcap
+  (cd .tools/mcap && timeout 300 npm install --no-audit --no-fund --loglevel=error @mcap/core@2.2.2 >/dev/null) ||
+    echo "setup: warning: could not install @mcap/core from npm; test_mcap will fail"
+fi
+
 cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release >/dev/null
 cmake --build build -j"$(nproc)"

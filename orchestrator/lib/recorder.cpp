@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <cerrno>
 #include <charconv>
+#include <cmath>
 #include <cstring>
 #include <fstream>
 #include <stdexcept>
@@ -88,6 +89,56 @@ void target_row(std::string& r, const PlantSnapshot& p) {
   num(r, p.screw_rotation_rad);
 }
 
+/// The column names of a CSV header line, and their units ("t {s}" -> "t", "s").
+void split_header(const std::string& header, std::vector<std::string>& names, std::vector<std::string>& units) {
+  size_t start = 0;
+  const std::string line = header.substr(0, header.find('\n'));
+  while (start <= line.size()) {
+    size_t end = line.find(',', start);
+    if (end == std::string::npos) end = line.size();
+    const std::string cell = line.substr(start, end - start);
+    const size_t brace = cell.find(" {");
+    names.push_back(cell.substr(0, brace));
+    units.push_back(brace == std::string::npos ? "" : cell.substr(brace + 2, cell.size() - brace - 3));
+    start = end + 1;
+  }
+}
+
+std::string json_string(const std::string& s) { return nlohmann::json(s).dump(); }
+
+/// One CSV row as a flat JSON object; non-numeric cells (a phase or role name, nan/inf,
+/// which JSON cannot hold as numbers) become strings.
+std::string json_from_row(const std::vector<std::string>& names, const std::string& row, const std::string& text_column) {
+  std::string out = "{";
+  size_t start = 0, i = 0;
+  const size_t len = row.size() - (row.empty() || row.back() != '\n' ? 0 : 1);
+  while (start <= len && i < names.size()) {
+    size_t end = row.find(',', start);
+    if (end == std::string::npos || end > len) end = len;
+    const std::string cell = row.substr(start, end - start);
+    if (i) out += ',';
+    out += json_string(names[i]);
+    out += ':';
+    const bool numeric = names[i] != text_column && !cell.empty() && cell.find_first_not_of("0123456789+-.e") == std::string::npos;
+    out += numeric ? cell : json_string(cell);
+    start = end + 1;
+    ++i;
+  }
+  return out + "}";
+}
+
+/// A JSON schema for flat rows: every column a number with its unit, `text` columns strings.
+std::string row_schema(const std::string& title, const std::vector<std::string>& names,
+                       const std::vector<std::string>& units, const std::vector<std::string>& text) {
+  nlohmann::json props = nlohmann::json::object();
+  for (size_t i = 0; i < names.size(); ++i) {
+    const bool is_text = std::find(text.begin(), text.end(), names[i]) != text.end();
+    props[names[i]] = {{"type", is_text ? "string" : "number"}};
+    if (!units[i].empty() && !is_text) props[names[i]]["description"] = units[i];
+  }
+  return nlohmann::json{{"title", title}, {"type", "object"}, {"properties", props}}.dump();
+}
+
 }  // namespace
 
 std::string state_csv_header(const RobotSpec& robot) {
@@ -140,7 +191,7 @@ std::string state_csv_row(const wire::StateMsg& state) {
   return r;
 }
 
-Recorder::Recorder(const std::string& dir, const Scenario& scenario)
+Recorder::Recorder(const std::string& dir, const Scenario& scenario, bool mcap)
     : dir_(dir), width_joints_(scenario.robot.links.size()), width_wheels_(scenario.robot.wheels.size()) {
   make_dirs(dir);
   state_ = open_file(dir + "/state.csv");
@@ -150,6 +201,28 @@ Recorder::Recorder(const std::string& dir, const Scenario& scenario)
   if (scenario.target) header.insert(header.size() - 1, kTargetColumns);
   std::fputs(header.c_str(), state_);
   state_hash_.update(header);
+  std::vector<std::string> units;
+  split_header(header, state_names_, units);
+  if (mcap) {
+    mcap_ = std::make_unique<McapWriter>(dir + "/run.mcap", "", "ffsr-cosim");
+    mcap_state_ = mcap_->add_channel(mcap_->add_schema("ffsr.State", "jsonschema", row_schema("ffsr.State", state_names_, units, {"phase"})),
+                                     "/ffsr/state", "json", {{"scenario", scenario.name}});
+    const std::string command_schema =
+        nlohmann::json{{"title", "ffsr.Command"},
+                       {"type", "object"},
+                       {"properties",
+                        {{"step", {{"type", "integer"}}},
+                         {"controller", {{"type", "string"}}},
+                         {"role", {{"type", "string"}, {"description", "active, shadow or unapplied"}}},
+                         {"channel", {{"type", "string"}}},
+                         {"values", {{"type", "array"}, {"items", {{"type", "number"}}}, {"description", "N m"}}}}}}
+            .dump();
+    mcap_commands_ = mcap_->add_channel(mcap_->add_schema("ffsr.Command", "jsonschema", command_schema), "/ffsr/commands", "json");
+    mcap_events_ = mcap_->add_channel(
+        mcap_->add_schema("ffsr.Event", "jsonschema",
+                          R"({"title":"ffsr.Event","type":"object","properties":{"kind":{"type":"string"},"step":{"type":"integer"}}})"),
+        "/ffsr/events", "json");
+  }
   const size_t width = std::max(width_joints_, width_wheels_);
   std::string ch = "t {s},step {1},controller {id},role {name},channel {name}";
   columns(ch, "value_", width, "N m");
@@ -164,6 +237,7 @@ Recorder::~Recorder() {
   }
   wake_.notify_one();
   worker_.join();  // writes what is still queued first
+  if (mcap_) mcap_->close();  // summary section and footer, after the last event
   for (std::FILE* f : {state_, commands_, events_})
     if (f) std::fclose(f);
   for (auto& [id, d] : diagnostics_) std::fclose(d.file);
@@ -218,9 +292,12 @@ void Recorder::diagnostics(const wire::CommandMsg& command, const std::string& r
 }
 
 void Recorder::event(const nlohmann::json& event) {
-  post([this, line = event.dump() + "\n"] {
+  const double t_s = event.contains("t_s") && event["t_s"].is_number() ? event["t_s"].get<double>() : 0.0;
+  post([this, line = event.dump() + "\n", t_s] {
     std::fputs(line.c_str(), events_);
     std::fflush(events_);
+    const auto t = static_cast<uint64_t>(std::llround(std::max(0.0, t_s) * 1e9));
+    if (mcap_) mcap_->message(mcap_events_, t, t, line.substr(0, line.size() - 1));
   });
 }
 
@@ -232,6 +309,8 @@ void Recorder::write_state(const wire::StateMsg& state) {
   const std::string row = state_csv_row(state);
   std::fputs(row.c_str(), state_);
   state_hash_.update(row);
+  const auto t = static_cast<uint64_t>(std::max<int64_t>(0, state.header.t_ns));
+  if (mcap_) mcap_->message(mcap_state_, t, t, json_from_row(state_names_, row, "phase"));
 }
 
 void Recorder::write_command(const wire::CommandMsg& command, const std::string& role, double t_s) {
@@ -242,6 +321,10 @@ void Recorder::write_command(const wire::CommandMsg& command, const std::string&
     for (double v : ch.values) num(r, v);
     r += "\n";
     std::fputs(r.c_str(), commands_);
+    nlohmann::json m = {{"step", command.header.step}, {"controller", command.header.writer_id}, {"role", role},
+                        {"channel", ch.channel}, {"values", ch.values}};
+    const auto t = static_cast<uint64_t>(std::llround(std::max(0.0, t_s) * 1e9));
+    if (mcap_) mcap_->message(mcap_commands_, t, t, m.dump());
   }
 }
 
@@ -255,6 +338,13 @@ void Recorder::write_diagnostics(const wire::CommandMsg& command, const std::str
       header += "," + name;
     }
     std::fputs((header + "\n").c_str(), d.file);
+    std::vector<std::string> names, units;
+    split_header(header, names, units);
+    if (mcap_) {
+      const std::string title = "ffsr.Diagnostics." + command.header.writer_id;
+      d.mcap_channel = mcap_->add_channel(mcap_->add_schema(title, "jsonschema", row_schema(title, names, units, {"role"})),
+                                          "/ffsr/diagnostics/" + command.header.writer_id, "json");
+    }
   }
   std::string r;
   time_and_step(r, t_s, command.header.step);
@@ -265,9 +355,15 @@ void Recorder::write_diagnostics(const wire::CommandMsg& command, const std::str
     else num(r, it->second);
   }
   std::fputs((r + "\n").c_str(), d.file);
+  if (!mcap_) return;
+  std::vector<std::string> names = {"t", "step", "role"};
+  for (const auto& n : d.names) names.push_back(n.substr(0, n.find(" {")));
+  const auto t = static_cast<uint64_t>(std::llround(std::max(0.0, t_s) * 1e9));
+  mcap_->message(d.mcap_channel, t, t, json_from_row(names, r, "role"));
 }
 
 void Recorder::flush_files() {
+  if (mcap_) mcap_->flush();
   for (std::FILE* f : {state_, commands_, events_})
     if (f) std::fflush(f);
   for (auto& [id, d] : diagnostics_) std::fflush(d.file);

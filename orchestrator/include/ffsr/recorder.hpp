@@ -1,5 +1,7 @@
 // The results folder of a run: state.csv (one row per step, `name {unit}` header),
-// commands.csv, events.jsonl, summary.json. Rows are flushed often, so a run that dies
+// commands.csv, diagnostics_<controller>.csv, events.jsonl, summary.json, and run.mcap (the
+// same state, commands, diagnostics and events as JSON messages in the MCAP robotics log
+// format, for Foxglove, PlotJuggler or the mcap tools). Rows are flushed often, so a run that dies
 // keeps its recording up to the last step.
 //
 // The recorder is an observer and must not slow the loop: the calls below only queue a
@@ -12,6 +14,7 @@
 #include <deque>
 #include <functional>
 #include <map>
+#include <memory>
 #include <mutex>
 #include <string>
 #include <thread>
@@ -19,6 +22,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "ffsr/mcap_writer.hpp"
 #include "ffsr/plant_state.hpp"
 #include "ffsr/scenario.hpp"
 #include "ffsr/sha256.hpp"
@@ -34,7 +38,7 @@ std::string state_csv_row(const wire::StateMsg& state);
 
 class Recorder {
  public:
-  Recorder(const std::string& dir, const Scenario& scenario);
+  Recorder(const std::string& dir, const Scenario& scenario, bool mcap = true);
   ~Recorder();
   Recorder(const Recorder&) = delete;
   Recorder& operator=(const Recorder&) = delete;
@@ -69,7 +73,11 @@ class Recorder {
   struct DiagnosticsFile {
     std::FILE* file = nullptr;
     std::vector<std::string> names;
+    uint16_t mcap_channel = 0;
   };
+  std::unique_ptr<McapWriter> mcap_;
+  std::vector<std::string> state_names_;  // state.csv columns without their units
+  uint16_t mcap_state_ = 0, mcap_commands_ = 0, mcap_events_ = 0;
   std::map<std::string, DiagnosticsFile> diagnostics_;
   Sha256 state_hash_;
   std::string digest_;
