@@ -112,6 +112,19 @@ def main():
     med = lambda k, i: statistics.median(t[k][i] for t in traces)
     breakdown = "\n".join("| %s | %.1f | %.1f |" % (what, med(k, 0), med(k, 1)) for k, what in TIMING_FIELDS)
     cpus = os.cpu_count()
+    w = med("write_ns", 0)
+    verdict = "" if overhead_us <= 3 * rts else f"""
+**Why the target is not met here.** The plant's write of one State to its two readers alone
+takes {w:.0f} us (median), {w / rts:.1f} round trips: a reliable sample goes out as one unicast
+datagram per matched reader (the shipped configuration has no multicast), so each send with
+the wake-up of its reader costs about {w / 2:.0f} us here, {w / 2 / rts:.1f} of a whole ping-pong. The critical path of a
+step holds four such sends (State to the controller and the orchestrator, the command to the
+plant and the orchestrator) against the ping-pong's two, plus the control law and both
+processes' (de)serialisation, before any contention for the {cpus} cores. What would cut it:
+multicast on loopback (one send for both State readers), the orchestrator reading the applied
+commands from the next State instead of the Command topic (one send per command), or a shared
+memory transport.
+"""
     text = f"""# Performance: lockstep overhead
 
 Measured by `python3 scripts/benchmark.py --reps {a.reps}` (scenario `{os.path.relpath(a.scenario, ROOT)}`,
@@ -154,7 +167,7 @@ ping-pong between two idle processes is (b); a step needs one such round trip fr
 plant to the slower of its two answerers, with a third process (the other answerer)
 competing for the same {cpus} cores, and the means carry the tail of every wake-up that lands
 on a busy core.
-"""
+{verdict}"""
     with open(a.out, "w") as f:
         f.write(text)
     print(text)
