@@ -647,9 +647,17 @@ void OrchestratorNode::finish(const std::string& reason, const std::string& deta
   stop.header = wire::Header{options_.run_id, 0, last_state_step_, 0, kOrchestratorId};
   stop.stop = true;
   grant_writer_.write(stop);
-  // Commands for steps the run never completed are kept too, marked as never applied.
+  // Commands still held are kept too. A step before the newest State was integrated (the plant
+  // only publishes State{k+1} after applying step k), so its commands keep their roles; the
+  // newest step's never were applied.
   for (const auto& [k, sc] : steps_)
-    for (const auto& [id, cmd] : sc.received) recorder_.command(cmd, "unapplied", step_time_s(k, scenario_.dt_s));
+    for (const auto& [id, cmd] : sc.received) {
+      bool active = false;
+      for (const auto& ca : sc.assignment) active = active || ca.active == id;
+      const char* role = k >= last_state_step_ ? "unapplied" : active ? "active" : "shadow";
+      recorder_.command(cmd, role, step_time_s(k, scenario_.dt_s));
+      if (k < last_state_step_) recorder_.diagnostics(cmd, role, step_time_s(k, scenario_.dt_s));
+    }
   steps_.clear();
   log_event("end", last_state_step_, {{"end_reason", reason}, {"detail", detail}});
   publish_status();

@@ -84,7 +84,8 @@ h.check([int(r["step"]) for r in rows] == list(range(sb["steps"] + 1)), "no step
 with open(os.path.join(out_b, "commands.csv")) as f:
     shadow_rows = [r.split(",") for r in f.read().splitlines()[1:] if ",joint_pd_c,shadow," in r]
 # Steps 206 .. steps-1 were integrated; a shadow is never waited for, so its command for the
-# last of them may arrive after the end and be recorded as `unapplied` (or not at all).
+# last of them may arrive after the end (and is then not recorded); one that did arrive is a
+# shadow row like the others.
 shadow_steps = [int(r[1]) for r in shadow_rows]
 h.check(shadow_steps and shadow_steps[0] == 206 and shadow_steps == list(range(206, 206 + len(shadow_steps)))
         and sb["steps"] - 207 <= len(shadow_steps) <= sb["steps"] - 206,
