@@ -1,5 +1,5 @@
 // ffsr: the launcher and control tool.
-//   ffsr run SCENARIO [--out DIR] [--run-id ID] [--paused] [--debug] [--quiet] [--no-mcap]
+//   ffsr run SCENARIO [--out DIR] [--run-id ID] [--paused] [--debug] [--quiet] [--no-mcap] [--in-process]
 //   ffsr ctl pause|resume|step N|run-to T|stop|status|assign CH ID [--at-step K]|shadow CH ID|unshadow CH ID [--run ID]
 //   ffsr validate SCENARIO
 #include <fcntl.h>
@@ -24,13 +24,14 @@
 #include "ffsr/protocol.hpp"
 #include "ffsr/scenario.hpp"
 #include "ffsr/wire.hpp"
+#include "in_process.hpp"
 
 namespace ffsr {
 namespace {
 
 const char* kUsage =
     "usage:\n"
-    "  ffsr run SCENARIO [--out DIR] [--run-id ID] [--paused] [--debug] [--quiet] [--no-mcap]\n"
+    "  ffsr run SCENARIO [--out DIR] [--run-id ID] [--paused] [--debug] [--quiet] [--no-mcap] [--in-process]\n"
     "      start every process of the scenario (localhost-only DDS), show progress, write DIR\n"
     "  ffsr ctl VERB [ARGS] [--run RUN_ID]   act on a running run:\n"
     "      pause | resume | step N | run-to T_S | stop | status\n"
@@ -133,6 +134,27 @@ int cmd_validate(const std::string& path) {
   return 0;
 }
 
+/// Prints the run's summary.json; returns `code` (1 if there is no summary).
+int print_summary(const std::string& out, int code, const std::string& why_missing) {
+  std::ifstream in(out + "/summary.json");
+  if (!in) {
+    std::cerr << "ffsr: the orchestrator left no summary (" << why_missing << "); see " << out
+              << "/logs/orchestrator.log\n";
+    return code ? code : 1;
+  }
+  nlohmann::json s = nlohmann::json::parse(in);
+  std::cout << "ffsr: " << s["end_reason"].get<std::string>() << " (" << s["end_detail"].get<std::string>() << ")\n"
+            << "  steps " << s["steps"] << ", simulated " << s["sim_time_s"] << " s in " << s["wall_time_s"]
+            << " s wall (real-time factor " << s["real_time_factor"] << ")\n";
+  for (const auto& p : s["phases"])
+    std::cout << "  phase " << p["name"].get<std::string>() << ": steps " << p["first_step"] << "-" << p["last_step"] << "\n";
+  for (const auto& f : s["faults"])
+    std::cout << "  fault: " << f["participant"].get<std::string>() << " " << f["kind"].get<std::string>() << " at step "
+              << f["step"] << " -> " << f["policy"].get<std::string>() << "\n";
+  std::cout << "  state_log_sha256 " << s["state_log_sha256"].get<std::string>() << "\n  results in " << out << "\n";
+  return code;
+}
+
 int cmd_run(const Args& args) {
   if (args.positional().size() < 2) throw std::runtime_error("run needs a SCENARIO file");
   const std::string scenario_path = args.positional()[1];
@@ -154,6 +176,11 @@ int cmd_run(const Args& args) {
                                      << "\n";
   }
   const bool debug = args.has("debug"), quiet = args.has("quiet");
+  if (args.has("in-process")) {  // one process, no middleware (sweeps)
+    if (args.has("paused") || debug) throw std::runtime_error("--in-process takes neither --paused nor --debug");
+    if (!quiet) std::cout << "ffsr: run " << run_id << " of " << scenario_path << " in one process -> " << out << "\n";
+    return print_summary(out, run_in_process(scenario, scenario_path, run_id, out, !args.has("no-mcap"), quiet), "in-process run failed");
+  }
   const std::string bin = self_dir();
   std::vector<Child> children;
   auto start = [&](const std::string& name, const std::string& exe, std::vector<std::string> a) {
@@ -212,23 +239,7 @@ int cmd_run(const Args& args) {
   if (tty && !quiet) std::cout << "\n";
 
   int code = WIFEXITED(children[0].status) ? WEXITSTATUS(children[0].status) : 1;
-  std::ifstream in(out + "/summary.json");
-  if (!in) {
-    std::cerr << "ffsr: the orchestrator left no summary (" << describe_exit(children[0].status) << "); see " << out
-              << "/logs/orchestrator.log\n";
-    return code ? code : 1;
-  }
-  nlohmann::json s = nlohmann::json::parse(in);
-  std::cout << "ffsr: " << s["end_reason"].get<std::string>() << " (" << s["end_detail"].get<std::string>() << ")\n"
-            << "  steps " << s["steps"] << ", simulated " << s["sim_time_s"] << " s in " << s["wall_time_s"]
-            << " s wall (real-time factor " << s["real_time_factor"] << ")\n";
-  for (const auto& p : s["phases"])
-    std::cout << "  phase " << p["name"].get<std::string>() << ": steps " << p["first_step"] << "-" << p["last_step"] << "\n";
-  for (const auto& f : s["faults"])
-    std::cout << "  fault: " << f["participant"].get<std::string>() << " " << f["kind"].get<std::string>() << " at step "
-              << f["step"] << " -> " << f["policy"].get<std::string>() << "\n";
-  std::cout << "  state_log_sha256 " << s["state_log_sha256"].get<std::string>() << "\n  results in " << out << "\n";
-  return code;
+  return print_summary(out, code, describe_exit(children[0].status));
 }
 
 std::string current_run(const Args& args) {
@@ -277,7 +288,7 @@ int cmd_ctl(const Args& args) {
 
 int main(int argc, char** argv) {
   try {
-    ffsr::Args args(argc, argv, {"paused", "debug", "quiet", "no-mcap", "help"});
+    ffsr::Args args(argc, argv, {"paused", "debug", "quiet", "no-mcap", "in-process", "help"});
     const auto& pos = args.positional();
     if (args.has("help") || pos.empty()) {
       std::cout << ffsr::kUsage;

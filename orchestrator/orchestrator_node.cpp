@@ -287,20 +287,7 @@ wire::Assignment OrchestratorNode::assignment_for(const std::string& phase, int6
     log_event("assign", step, {{"channel", it->second.first}, {"controller", it->second.second}, {"first_step", step}});
     it = pending_.erase(it);
   }
-  wire::Assignment a = phase_assignment(*scenario_.find_phase(phase));
-  for (auto& ca : a) {
-    auto o = overrides_.find(ca.channel);
-    if (o != overrides_.end()) ca.active = o->second;
-    std::set<std::string> shadows(ca.shadows.begin(), ca.shadows.end());
-    auto extra = extra_shadows_.find(ca.channel);
-    if (extra != extra_shadows_.end()) shadows.insert(extra->second.begin(), extra->second.end());
-    const ChannelSpec& spec = scenario_.channels.at(ca.channel);
-    if (spec.fault_policy == FaultPolicy::Failover) shadows.insert(spec.standby);  // a warm standby answers every step
-    ca.shadows.clear();
-    for (const auto& s : shadows)
-      if (s != ca.active && !dead_.count(s)) ca.shadows.push_back(s);
-  }
-  return a;
+  return effective_assignment(scenario_, *scenario_.find_phase(phase), overrides_, extra_shadows_, dead_);
 }
 
 // ---------------------------------------------------------------- commands

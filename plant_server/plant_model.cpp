@@ -869,4 +869,10 @@ PlantModel::Accelerations PlantModel::accelerations(const std::vector<double>& j
   return a;
 }
 
+bool PlantModel::step_latch(const Scenario& scenario, const std::string& phase, int64_t step) {
+  if (!has_target() || target_attached()) return false;
+  const PhaseSpec* spec = scenario.find_phase(phase);
+  return update_latch(spec && spec->attach_target, step > 0 ? scenario.dt_s : 0.0);
+}
+
 }  // namespace ffsr

@@ -20,14 +20,9 @@ int64_t steady_ns() {
 }
 
 /// The rigid connection is made at a step boundary, before State{k} is published, when
-/// phase_k arms the latch (`attach_target`) and the end-effector is inside the latch
-/// envelope: a function of the phase sequence and the state only, so a run stays
-/// bit-reproducible.
+/// phase_k arms the latch (`attach_target`) and the end-effector is inside the latch envelope.
 void apply_phase_flags(const Scenario& scenario, const std::string& phase_name, int64_t step, PlantModel& model) {
-  if (!model.has_target() || model.target_attached()) return;
-  const PhaseSpec* phase = scenario.find_phase(phase_name);
-  const bool armed = phase && phase->attach_target;
-  if (model.update_latch(armed, step > 0 ? scenario.dt_s : 0.0))
+  if (model.step_latch(scenario, phase_name, step))
     spdlog::info("plant: rigid connection made at step {} (phase {})", step, phase_name);
 }
 

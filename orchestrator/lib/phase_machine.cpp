@@ -41,6 +41,26 @@ std::array<double, 3> difference(const std::array<double, 3>& a, const std::arra
 
 }  // namespace
 
+wire::Assignment effective_assignment(const Scenario& scenario, const PhaseSpec& phase,
+                                      const std::map<std::string, std::string>& overrides,
+                                      const std::map<std::string, std::set<std::string>>& extra_shadows,
+                                      const std::set<std::string>& dead) {
+  wire::Assignment a = phase_assignment(phase);
+  for (auto& ca : a) {
+    auto o = overrides.find(ca.channel);
+    if (o != overrides.end()) ca.active = o->second;
+    std::set<std::string> shadows(ca.shadows.begin(), ca.shadows.end());
+    auto extra = extra_shadows.find(ca.channel);
+    if (extra != extra_shadows.end()) shadows.insert(extra->second.begin(), extra->second.end());
+    const ChannelSpec& spec = scenario.channels.at(ca.channel);
+    if (spec.fault_policy == FaultPolicy::Failover) shadows.insert(spec.standby);  // a warm standby answers every step
+    ca.shadows.clear();
+    for (const auto& s : shadows)
+      if (s != ca.active && !dead.count(s)) ca.shadows.push_back(s);
+  }
+  return a;
+}
+
 double condition_signal(const Condition& c, const PlantSnapshot& s, double sim_time_s, double phase_time_s) {
   switch (c.signal) {
     case Condition::Signal::EeDistance: {

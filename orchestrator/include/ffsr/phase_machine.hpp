@@ -2,16 +2,27 @@
 // phase time and on state conditions held for N consecutive steps (no middleware).
 #pragma once
 
+#include <map>
+#include <set>
 #include <string>
 #include <vector>
 
 #include "ffsr/plant_state.hpp"
 #include "ffsr/scenario.hpp"
+#include "ffsr/wire.hpp"
 
 namespace ffsr {
 
 /// Value of a guard signal on a state (units of the signal's name).
 double condition_signal(const Condition& c, const PlantSnapshot& s, double sim_time_s, double phase_time_s);
+
+/// The channel assignment in force in `phase`: the phase table, with channels moved to
+/// `overrides` (live swaps, fault substitutes), `extra_shadows` added, a failover channel's
+/// standby as a warm shadow, and no shadow that is dead or the channel's active controller.
+wire::Assignment effective_assignment(const Scenario& scenario, const PhaseSpec& phase,
+                                      const std::map<std::string, std::string>& overrides,
+                                      const std::map<std::string, std::set<std::string>>& extra_shadows,
+                                      const std::set<std::string>& dead);
 
 class PhaseMachine {
  public:

@@ -1,0 +1,153 @@
+// `ffsr run --in-process`: the plant, the phase sequence and every controller in one process,
+// the same code as the lockstep runtime (PlantModel, PhaseMachine, effective_assignment,
+// the controller classes, Recorder) with no middleware in between. For sweeps: no faults can
+// happen, and no ctl commands are taken. Its state log is bit-identical to the multi-process
+// run of the same scenario (tests/integration/test_in_process.py).
+#include "in_process.hpp"
+
+#include <algorithm>
+#include <iostream>
+#include <map>
+#include <memory>
+#include <set>
+
+#include <nlohmann/json.hpp>
+
+#include "ffsr/cli.hpp"
+#include "ffsr/controller.hpp"
+#include "ffsr/phase_machine.hpp"
+#include "ffsr/protocol.hpp"
+#include "ffsr/recorder.hpp"
+#include "plant_model.hpp"
+
+namespace ffsr {
+
+int run_in_process(const Scenario& scenario, const std::string& scenario_path, const std::string& run_id,
+                   const std::string& out, bool mcap, bool quiet) {
+  using nlohmann::json;
+  PlantModel plant(scenario);
+  Recorder recorder(out, scenario, mcap);
+  PhaseMachine phases(scenario);
+  std::map<std::string, std::unique_ptr<Controller>> laws;
+  for (const auto& c : scenario.controllers) laws[c.id] = make_controller(scenario, c);
+
+  std::map<std::string, std::string> overrides;
+  std::multimap<int64_t, std::pair<std::string, std::string>> pending;  // scenario schedule
+  for (const auto& s : scenario.schedule) pending.emplace(s.step, std::make_pair(s.channel, s.controller));
+  auto assignment_for = [&](const std::string& phase, int64_t step) {
+    for (auto it = pending.begin(); it != pending.end() && it->first <= step;) {
+      overrides[it->second.first] = it->second.second;
+      json e = {{"kind", "assign"}, {"step", step}, {"t_s", step_time_s(step, scenario.dt_s)},
+                {"channel", it->second.first}, {"controller", it->second.second}, {"first_step", step}};
+      recorder.event(e);
+      it = pending.erase(it);
+    }
+    return effective_assignment(scenario, *scenario.find_phase(phase), overrides, {}, {});
+  };
+
+  struct Span { std::string name; int64_t first, last; };
+  std::vector<Span> phase_log;
+  std::map<std::string, std::vector<Span>> assignment_log;
+  auto log_span = [](std::vector<Span>& spans, const std::string& name, int64_t k) {
+    if (spans.empty() || spans.back().name != name) spans.push_back({name, k, k});
+    else spans.back().last = k;
+  };
+
+  const double started = wall_seconds();
+  std::string phase = scenario.phases.front().name, end_detail;
+  wire::Assignment assignment = assignment_for(phase, 0);
+  std::map<std::string, std::vector<double>> torques;
+  for (const auto& ch : known_channels())
+    torques[ch] = std::vector<double>(static_cast<size_t>(channel_width(scenario.robot, ch)), 0.0);
+  int64_t k = 0;
+  plant.step_latch(scenario, phase, k);
+  for (;; ++k) {
+    wire::StateMsg state;
+    state.header = wire::Header{run_id, 0, k, step_time_ns(k, scenario.dt_s), kPlantId};
+    state.phase = phase;
+    state.assignment = assignment;
+    state.plant = plant.snapshot();
+    recorder.state(state);
+    log_span(phase_log, phase, k);
+
+    const PhaseMachine::Decision d = phases.evaluate(k, state.plant);
+    const double t = step_time_s(k, scenario.dt_s);
+    if (d.switched)
+      recorder.event({{"kind", "phase"}, {"step", k}, {"t_s", t}, {"from", phase}, {"to", d.next}, {"first_step", k + 1},
+                      {"reason", d.reason}});
+    if (d.next == "end") {
+      end_detail = "phase " + phase + " " + d.reason;
+      break;
+    }
+    if (t >= scenario.max_time_s - 0.5 * scenario.dt_s) {
+      end_detail = "max_time_s reached";
+      break;
+    }
+    // Every controller taking part answers State{k} (the last state of the run gets no
+    // answer: it is never integrated); only the active ones are applied.
+    std::map<std::string, wire::CommandMsg> commands;
+    for (const auto& id : participants_of(assignment)) {
+      ControllerInput in{k, static_cast<double>(state.header.t_ns) * 1e-9, phase, &state.plant};
+      ControllerOutput o;
+      laws.at(id)->compute(in, o);
+      wire::CommandMsg cmd;
+      cmd.header = wire::Header{run_id, 0, k, state.header.t_ns, id};
+      for (auto& [channel, values] : o.channels) cmd.channels.push_back(wire::ChannelCommand{channel, values});
+      cmd.diagnostics = std::move(o.diagnostics);
+      if (auto why = check_command_content(cmd, scenario.robot))
+        throw std::runtime_error("controller " + id + " at step " + std::to_string(k) + ": command " + *why);
+      bool active = false;
+      for (const auto& ca : assignment) active = active || ca.active == id;
+      recorder.command(cmd, active ? "active" : "shadow", t);
+      recorder.diagnostics(cmd, active ? "active" : "shadow", t);
+      commands[id] = std::move(cmd);
+    }
+
+    for (const auto& ca : assignment) {
+      const auto* values = command_values(commands.at(ca.active), ca.channel);
+      if (!values) throw std::runtime_error("controller " + ca.active + " does not drive " + ca.channel);
+      torques[ca.channel] = *values;
+      log_span(assignment_log[ca.channel], ca.active, k);
+    }
+    const wire::Assignment next = assignment_for(d.next, k + 1);
+    plant.set_torques(torques["joints"], torques["wheels"]);
+    plant.advance_to(step_time_s(k + 1, scenario.dt_s));
+    phase = d.next;
+    assignment = next;
+    plant.step_latch(scenario, phase, k + 1);
+    if (!quiet && (k + 1) % 1000 == 0)
+      std::cout << "step " << k + 1 << "  t " << step_time_s(k + 1, scenario.dt_s) << " s  phase " << phase << "\r" << std::flush;
+  }
+  const double wall = wall_seconds() - started;
+  recorder.event({{"kind", "end"}, {"step", k}, {"t_s", step_time_s(k, scenario.dt_s)}, {"end_reason", "completed"},
+                  {"detail", end_detail}});
+  json phases_json = json::array(), assignments = json::array();
+  for (const auto& p : phase_log) phases_json.push_back({{"name", p.name}, {"first_step", p.first}, {"last_step", p.last}});
+  for (const auto& [ch, spans] : assignment_log)
+    for (const auto& s : spans)
+      assignments.push_back({{"channel", ch}, {"controller", s.name}, {"first_step", s.first}, {"last_step", s.last}});
+  const double sim = step_time_s(k, scenario.dt_s);
+  json s = {{"run_id", run_id},
+            {"mode", "in-process"},
+            {"scenario", scenario.name},
+            {"scenario_file", scenario_path},
+            {"end_reason", "completed"},
+            {"end_detail", end_detail},
+            {"steps", k},
+            {"states_recorded", k + 1},
+            {"dt_s", scenario.dt_s},
+            {"sim_time_s", sim},
+            {"wall_time_s", wall},
+            {"real_time_factor", wall > 0 ? sim / wall : 0.0},
+            {"phases", phases_json},
+            {"assignments", assignments},
+            {"faults", json::array()},
+            {"rejected_samples", 0},
+            {"participants", json::object()}};
+  s["state_log_sha256"] = recorder.finish_state_log();
+  recorder.write_summary(s);
+  if (!quiet) std::cout << "\n";
+  return 0;
+}
+
+}  // namespace ffsr
