@@ -83,7 +83,7 @@ def main():
     work = os.path.join(ROOT, "results", "benchmark")
     os.makedirs(work, exist_ok=True)
 
-    multi, alone, rt_small, rt_state, traces = [], [], [], [], []
+    multi, alone, rt_small, rt_state, traces, inproc = [], [], [], [], [], []
     for rep in range(a.reps):
         out = os.path.join(work, "run%d" % rep)
         trace = os.path.join(work, "plant_timing%d.csv" % rep)
@@ -99,6 +99,12 @@ def main():
         if b["steps"] != s["steps"] or abs(b["checksum"] - kinetic_energy_sum(os.path.join(out, "state.csv"))) != 0:
             sys.exit("the replayed plant does not reproduce the run bit for bit: %s" % r.stdout)
         alone.append(b["steps_per_s"])
+        ip = os.path.join(work, "in_process%d" % rep)
+        sh([os.path.join(a.bin, "ffsr"), "run", a.scenario, "--out", ip, "--quiet", "--in-process"], env=env)
+        si = json.load(open(os.path.join(ip, "summary.json")))
+        if si["state_log_sha256"] != s["state_log_sha256"]:
+            sys.exit("the in-process run's state log differs from the multi-process run's")
+        inproc.append(si["steps"] / si["wall_time_s"])
         rt_small.append(ddsperf_round_trip_us(12, 4, env))
         rt_state.append(ddsperf_round_trip_us(1024, 4, env))
         print("rep %d: multi-process %.0f steps/s, plant alone %.0f steps/s, ddsperf RT %.1f us (12 B) %.1f us (1 KiB)"
@@ -137,6 +143,7 @@ much.
 |---|---|---|
 | (m) scenario as separate processes over DDS (`ffsr run`) | {m:.0f} steps/s ({1e6 / m:.0f} us/step) | {', '.join('%.0f' % x for x in multi)} |
 | (a) Simbody plant alone, no middleware, same torques (`ffsr-plant --replay`) | {pa:.0f} steps/s ({1e6 / pa:.0f} us/step) | {', '.join('%.0f' % x for x in alone)} |
+| (i) the same scenario in one process, no middleware (`ffsr run --in-process`, same state log) | {statistics.median(inproc):.0f} steps/s ({1e6 / statistics.median(inproc):.0f} us/step) | {', '.join('%.0f' % x for x in inproc)} |
 | (b) `ddsperf` reliable ping-pong round trip, 12 B | {rts:.1f} us | {', '.join('%.1f' % x for x in rt_small)} |
 | (b') `ddsperf` reliable ping-pong round trip, 1 KiB (a State sample is about that size) | {rtl:.1f} us | {', '.join('%.1f' % x for x in rt_state)} |
 
