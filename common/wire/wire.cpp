@@ -327,7 +327,9 @@ template <> struct Traits<ControlReplyMsg> {
   using C = ffsr_wire_ControlReply;
   static const dds_topic_descriptor_t* desc() { return &ffsr_wire_ControlReply_desc; }
   static constexpr const char* topic = "ffsr_control_reply";
-  static constexpr Durability durability = Durability::Volatile;
+  // Keyed by request id: the tool sees its orchestrator's writer before that writer may have
+  // seen the tool's reader, and a volatile reply would then be lost.
+  static constexpr Durability durability = Durability::TransientLocal;
   static void to(Scratch&, const ControlReplyMsg& m, C& c) {
     c.run_id = cstr(m.run_id);
     c.request_id = cstr(m.request_id);
