@@ -52,17 +52,22 @@ class ControllerClient {
 
   int run() {
     const double silent_limit_s = std::max(10.0, 20 * scenario_.runtime.step_timeout_s);
-    double last_state = wall_seconds();
+    double last_state = wall_seconds(), last_status = 0;
     while (!g_stop_requested) {
       announce_if_changed();
-      for (const auto& s : status_reader_.take())
+      // The orchestrator's status (every 0.1 s, also while paused) says the run is alive: a
+      // run can stay paused for as long as its user likes.
+      for (const auto& s : status_reader_.take()) {
         if (s.mode == "ended") return 0;
+        last_status = wall_seconds();
+      }
       {
         std::lock_guard<std::mutex> lock(mu_);
         if (last_state_s_ > 0) last_state = last_state_s_;
       }
-      if (!debug_ && last_step_ >= 0 && wall_seconds() - last_state > silent_limit_s) {
-        spdlog::error("controller {}: no state for {:.0f} s; exiting", spec_.id, wall_seconds() - last_state);
+      const double alive = std::max(last_state, last_status);
+      if (!debug_ && last_step_ >= 0 && wall_seconds() - alive > silent_limit_s) {
+        spdlog::error("controller {}: no state and no run status for {:.0f} s; exiting", spec_.id, wall_seconds() - alive);
         return 1;
       }
       std::this_thread::sleep_for(std::chrono::milliseconds(10));

@@ -37,7 +37,8 @@ PlantNode::PlantNode(const Scenario& scenario, const PlantNodeOptions& options)
       announce_writer_(domain_),
       event_writer_(domain_),
       grant_reader_(domain_),
-      command_reader_(domain_) {
+      command_reader_(domain_),
+      status_reader_(domain_, wire::Delivery::BestEffort) {
   for (const auto& channel : known_channels())
     last_applied_[channel] = std::vector<double>(static_cast<size_t>(channel_width(scenario.robot, channel)), 0.0);
   if (const char* path = std::getenv("FFSR_PLANT_TIMING")) timing_path_ = path;
@@ -225,6 +226,8 @@ int PlantNode::run() {
       }
       announce_if_changed();
       const double now = wall_seconds();
+      for (const auto& s : status_reader_.take())
+        if (s.run_id == options_.run_id) last_activity_s_ = now;  // a paused run is not a dead one
       if (!options_.debug) {
         report_if_waiting(now);
         if (step_ < 0 && now - started > scenario_.runtime.start_timeout_s + silent_limit_s) {

@@ -49,6 +49,7 @@ class PlantNode {
   wire::Writer<wire::EventMsg> event_writer_;
   wire::Reader<wire::GrantMsg> grant_reader_;
   wire::Reader<wire::CommandMsg> command_reader_;
+  wire::Reader<wire::RunStatusMsg> status_reader_;  // the orchestrator is alive (also while paused)
 
   int64_t step_ = -1;  // -1: not started
   std::optional<wire::GrantMsg> grant_;

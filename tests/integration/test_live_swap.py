@@ -50,6 +50,24 @@ out_b = os.path.join(d, "b")
 p, rid = h.start_run(live, out_b, "--paused", tag="swapB")
 step0 = wait_paused(rid)
 h.check(step0 == 0, "--paused: the run holds at step 0 (status says %d)" % step0)
+# A pause longer than the peers' silence limit (10 s): the orchestrator's status keeps the plant
+# and the controllers waiting, so the run goes on afterwards (and must give the same log).
+time.sleep(11)
+code, msg = ctl(rid, "status")
+
+
+def alive(pid):
+    try:
+        os.kill(pid, 0)
+        return True
+    except ProcessLookupError:
+        return False
+
+
+peers = {who: h.pid_of(out_b, who) for who in ("plant", "attitude_pd", "joint_pd", "joint_pd_b", "joint_pd_c")
+         if any(c["id"] == who for c in base["controllers"]) or who == "plant"}
+h.check(code == 0 and "mode paused" in msg and all(alive(pid) for pid in peers.values()),
+        "after 11 s paused the plant and every controller still wait (%s): %s" % (", ".join(sorted(peers)), msg.strip()[:60]))
 code, msg = ctl(rid, "run-to", "2.0")
 h.check(code == 0, "ctl run-to 2.0 accepted: " + msg)
 at = wait_paused(rid)
