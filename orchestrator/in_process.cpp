@@ -32,26 +32,17 @@ int run_in_process(const Scenario& scenario, const std::string& scenario_path, c
   for (const auto& c : scenario.controllers) laws[c.id] = make_controller(scenario, c);
 
   std::map<std::string, std::string> overrides;
-  std::multimap<int64_t, std::pair<std::string, std::string>> pending;  // scenario schedule
+  PendingSwaps pending;  // the scenario's schedule
   for (const auto& s : scenario.schedule) pending.emplace(s.step, std::make_pair(s.channel, s.controller));
   auto assignment_for = [&](const std::string& phase, int64_t step) {
-    for (auto it = pending.begin(); it != pending.end() && it->first <= step;) {
-      overrides[it->second.first] = it->second.second;
-      json e = {{"kind", "assign"}, {"step", step}, {"t_s", step_time_s(step, scenario.dt_s)},
-                {"channel", it->second.first}, {"controller", it->second.second}, {"first_step", step}};
-      recorder.event(e);
-      it = pending.erase(it);
-    }
+    for (const auto& [channel, controller] : take_due_swaps(pending, step, overrides))
+      recorder.event({{"kind", "assign"}, {"step", step}, {"t_s", step_time_s(step, scenario.dt_s)}, {"channel", channel},
+                      {"controller", controller}, {"first_step", step}});
     return effective_assignment(scenario, *scenario.find_phase(phase), overrides, {}, {});
   };
 
-  struct Span { std::string name; int64_t first, last; };
-  std::vector<Span> phase_log;
-  std::map<std::string, std::vector<Span>> assignment_log;
-  auto log_span = [](std::vector<Span>& spans, const std::string& name, int64_t k) {
-    if (spans.empty() || spans.back().name != name) spans.push_back({name, k, k});
-    else spans.back().last = k;
-  };
+  std::vector<StepSpan> phase_log;
+  std::map<std::string, std::vector<StepSpan>> assignment_log;
 
   const double started = wall_seconds();
   std::string phase = scenario.phases.front().name, end_detail;
@@ -68,7 +59,7 @@ int run_in_process(const Scenario& scenario, const std::string& scenario_path, c
     state.assignment = assignment;
     state.plant = plant.snapshot();
     recorder.state(state);
-    log_span(phase_log, phase, k);
+    extend_span(phase_log, phase, k);
 
     const PhaseMachine::Decision d = phases.evaluate(k, state.plant);
     const double t = step_time_s(k, scenario.dt_s);
@@ -96,10 +87,9 @@ int run_in_process(const Scenario& scenario, const std::string& scenario_path, c
       cmd.diagnostics = std::move(o.diagnostics);
       if (auto why = check_command_content(cmd, scenario.robot))
         throw std::runtime_error("controller " + id + " at step " + std::to_string(k) + ": command " + *why);
-      bool active = false;
-      for (const auto& ca : assignment) active = active || ca.active == id;
-      recorder.command(cmd, active ? "active" : "shadow", t);
-      recorder.diagnostics(cmd, active ? "active" : "shadow", t);
+      const char* role = is_active(assignment, id) ? "active" : "shadow";
+      recorder.command(cmd, role, t);
+      recorder.diagnostics(cmd, role, t);
       commands[id] = std::move(cmd);
     }
 
@@ -107,7 +97,7 @@ int run_in_process(const Scenario& scenario, const std::string& scenario_path, c
       const auto* values = command_values(commands.at(ca.active), ca.channel);
       if (!values) throw std::runtime_error("controller " + ca.active + " does not drive " + ca.channel);
       torques[ca.channel] = *values;
-      log_span(assignment_log[ca.channel], ca.active, k);
+      extend_span(assignment_log[ca.channel], ca.active, k);
     }
     const wire::Assignment next = assignment_for(d.next, k + 1);
     plant.set_torques(torques["joints"], torques["wheels"]);
@@ -121,11 +111,6 @@ int run_in_process(const Scenario& scenario, const std::string& scenario_path, c
   const double wall = wall_seconds() - started;
   recorder.event({{"kind", "end"}, {"step", k}, {"t_s", step_time_s(k, scenario.dt_s)}, {"end_reason", "completed"},
                   {"detail", end_detail}});
-  json phases_json = json::array(), assignments = json::array();
-  for (const auto& p : phase_log) phases_json.push_back({{"name", p.name}, {"first_step", p.first}, {"last_step", p.last}});
-  for (const auto& [ch, spans] : assignment_log)
-    for (const auto& s : spans)
-      assignments.push_back({{"channel", ch}, {"controller", s.name}, {"first_step", s.first}, {"last_step", s.last}});
   const double sim = step_time_s(k, scenario.dt_s);
   json s = {{"run_id", run_id},
             {"mode", "in-process"},
@@ -139,8 +124,8 @@ int run_in_process(const Scenario& scenario, const std::string& scenario_path, c
             {"sim_time_s", sim},
             {"wall_time_s", wall},
             {"real_time_factor", wall > 0 ? sim / wall : 0.0},
-            {"phases", phases_json},
-            {"assignments", assignments},
+            {"phases", summary_phases(phase_log)},
+            {"assignments", summary_assignments(assignment_log)},
             {"faults", json::array()},
             {"rejected_samples", 0},
             {"participants", json::object()}};

@@ -169,7 +169,7 @@ int cmd_run(const Args& args) {
   if (!std::getenv("CYCLONEDDS_URI")) setenv("CYCLONEDDS_URI", ("file://" + wire::default_dds_config_path()).c_str(), 1);
   {
     mkdirs("/tmp/ffsr");
-    std::ofstream(kCurrentRunFile) << run_id << "\n";
+    if (!args.has("in-process")) std::ofstream(kCurrentRunFile) << run_id << "\n";  // the run `ffsr ctl` acts on
     std::ofstream(out + "/run.json") << nlohmann::json{{"run_id", run_id}, {"domain_id", scenario.runtime.domain_id},
                                                        {"scenario", scenario_path}, {"cyclonedds_uri", std::getenv("CYCLONEDDS_URI")}}
                                             .dump(2)

@@ -187,13 +187,10 @@ void OrchestratorNode::handle_state(wire::StateMsg& state) {
       const std::string who = src.kind == wire::SourceKind::Controller ? src.controller
                               : src.kind == wire::SourceKind::Hold     ? kHoldSource
                                                                        : kZeroSource;
-      auto& spans = assignment_log_[src.channel];
-      if (spans.empty() || spans.back().name != who) spans.push_back({who, k - 1, k - 1});
-      else spans.back().last = k - 1;
+      extend_span(assignment_log_[src.channel], who, k - 1);
     }
   }
-  if (phase_log_.empty() || phase_log_.back().name != state.phase) phase_log_.push_back({state.phase, k, k});
-  else phase_log_.back().last = k;
+  extend_span(phase_log_, state.phase, k);
 
   last_state_step_ = k;
   last_state_ = state;
@@ -282,11 +279,8 @@ std::vector<wire::ChannelSource> OrchestratorNode::sources_for(const wire::Assig
 
 wire::Assignment OrchestratorNode::assignment_for(const std::string& phase, int64_t step) {
   // Live swaps due by this step take effect now, and for the rest of the run.
-  for (auto it = pending_.begin(); it != pending_.end() && it->first <= step;) {
-    overrides_[it->second.first] = it->second.second;
-    log_event("assign", step, {{"channel", it->second.first}, {"controller", it->second.second}, {"first_step", step}});
-    it = pending_.erase(it);
-  }
+  for (const auto& [channel, controller] : take_due_swaps(pending_, step, overrides_))
+    log_event("assign", step, {{"channel", channel}, {"controller", controller}, {"first_step", step}});
   return effective_assignment(scenario_, *scenario_.find_phase(phase), overrides_, extra_shadows_, dead_);
 }
 
@@ -334,10 +328,9 @@ void OrchestratorNode::flush_commands() {
     if (!step_complete(it->second)) return;
     const double t = step_time_s(it->first, scenario_.dt_s);
     for (const auto& [id, cmd] : it->second.received) {
-      bool active = false;
-      for (const auto& ca : it->second.assignment) active = active || ca.active == id;
-      recorder_.command(cmd, active ? "active" : "shadow", t);
-      recorder_.diagnostics(cmd, active ? "active" : "shadow", t);
+      const char* role = is_active(it->second.assignment, id) ? "active" : "shadow";
+      recorder_.command(cmd, role, t);
+      recorder_.diagnostics(cmd, role, t);
     }
     steps_.erase(it);
   }
@@ -446,10 +439,10 @@ void OrchestratorNode::tick(double now) {
         if (src.kind == wire::SourceKind::Controller && sc != steps_.end() && !sc->second.received.count(src.controller))
           plant_has_all = false;
     }
-    if (awaiting_state && plant_has_all && now > plant_deadline_s_ && grant_) {
+    if (awaiting_state && plant_has_all && now > plant_deadline_s_) {
       // The plant is alive and says it lacks commands this orchestrator did receive: their
       // writers died mid-write. They are the faulty ones; each channel's policy applies.
-      auto reported = plant_missing_.find(last_state_step_);
+      auto reported = grant_ ? plant_missing_.find(last_state_step_) : plant_missing_.end();
       if (reported != plant_missing_.end()) {
         const int64_t step = last_state_step_;
         const std::vector<std::string> missing = reported->second;
@@ -461,8 +454,6 @@ void OrchestratorNode::tick(double now) {
         }
         return;
       }
-    }
-    if (awaiting_state && plant_has_all && now > plant_deadline_s_) {
       const int64_t k = last_state_step_ + 1;
       json record = {{"participant", kPlantId}, {"kind", "timeout"}, {"step", k}, {"policy", "abort"},
                      {"detail", "no state for step " + std::to_string(k)}, {"wall_time_s", now - started_s_}};
@@ -597,12 +588,6 @@ json OrchestratorNode::summary() const {
   const int64_t steps = std::max<int64_t>(0, last_state_step_);
   const double sim = step_time_s(steps, scenario_.dt_s);
   const double wall = started_s_ > 0 ? ended_s_ - started_s_ : 0;
-  json phases = json::array();
-  for (const auto& p : phase_log_) phases.push_back({{"name", p.name}, {"first_step", p.first}, {"last_step", p.last}});
-  json assignments = json::array();
-  for (const auto& [ch, spans] : assignment_log_)
-    for (const auto& s : spans)
-      assignments.push_back({{"channel", ch}, {"controller", s.name}, {"first_step", s.first}, {"last_step", s.last}});
   json participants = json::object();
   for (const auto& [id, a] : announced_) participants[id] = {{"role", a.role}, {"type", a.controller_type}, {"pid", a.pid}, {"host", a.host}};
   return json{{"run_id", options_.run_id},
@@ -616,8 +601,8 @@ json OrchestratorNode::summary() const {
               {"sim_time_s", sim},
               {"wall_time_s", wall},
               {"real_time_factor", wall > 0 ? sim / wall : 0.0},
-              {"phases", phases},
-              {"assignments", assignments},
+              {"phases", summary_phases(phase_log_)},
+              {"assignments", summary_assignments(assignment_log_)},
               {"faults", faults_},
               {"rejected_samples", rejected_},
               {"participants", participants},
@@ -639,9 +624,7 @@ void OrchestratorNode::finish(const std::string& reason, const std::string& deta
   // newest step's never were applied.
   for (const auto& [k, sc] : steps_)
     for (const auto& [id, cmd] : sc.received) {
-      bool active = false;
-      for (const auto& ca : sc.assignment) active = active || ca.active == id;
-      const char* role = k >= last_state_step_ ? "unapplied" : active ? "active" : "shadow";
+      const char* role = k >= last_state_step_ ? "unapplied" : is_active(sc.assignment, id) ? "active" : "shadow";
       recorder_.command(cmd, role, step_time_s(k, scenario_.dt_s));
       if (k < last_state_step_) recorder_.diagnostics(cmd, role, step_time_s(k, scenario_.dt_s));
     }

@@ -104,7 +104,7 @@ class OrchestratorNode {
 
   // Channel ownership beyond the phase table: live swaps and fault policies.
   std::map<std::string, std::string> overrides_;                       // channel -> controller or $hold/$zero
-  std::multimap<int64_t, std::pair<std::string, std::string>> pending_;  // step -> (channel, controller)
+  PendingSwaps pending_;
   std::map<std::string, std::set<std::string>> extra_shadows_;
   std::set<std::string> dead_;
 
@@ -112,9 +112,8 @@ class OrchestratorNode {
   std::optional<int64_t> run_to_ns_;
 
   // Record for the summary.
-  struct Span { std::string name; int64_t first, last; };
-  std::vector<Span> phase_log_;
-  std::map<std::string, std::vector<Span>> assignment_log_;  // channel -> controllers applied
+  std::vector<StepSpan> phase_log_;
+  std::map<std::string, std::vector<StepSpan>> assignment_log_;  // channel -> controllers applied
   nlohmann::json faults_ = nlohmann::json::array();
   long rejected_ = 0;
   std::string end_reason_, end_detail_;

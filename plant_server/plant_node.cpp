@@ -9,6 +9,8 @@
 #include <fstream>
 #include <thread>
 
+#include <nlohmann/json.hpp>
+
 #include "ffsr/cli.hpp"
 
 namespace ffsr {
@@ -106,20 +108,26 @@ void PlantNode::on_commands() {
   try_advance();
 }
 
+std::vector<std::string> PlantNode::missing_commands() const {
+  std::vector<std::string> missing;
+  for (const auto& source : grant_->sources) {
+    if (source.kind != wire::SourceKind::Controller) continue;
+    auto it = commands_.find(source.controller);
+    // Not arrived yet, or the grant names a controller that does not drive this channel.
+    if (it == commands_.end() || !command_values(it->second, source.channel)) missing.push_back(source.controller);
+  }
+  return missing;
+}
+
 void PlantNode::try_advance() {
-  if (!grant_ || stop_) return;
+  if (!grant_ || stop_ || !missing_commands().empty()) return;
   std::map<std::string, std::vector<double>> torques = last_applied_;
   for (const auto& source : grant_->sources) {
     auto& target = torques[source.channel];
     switch (source.kind) {
-      case wire::SourceKind::Controller: {
-        auto it = commands_.find(source.controller);
-        if (it == commands_.end()) return;  // still waiting for this command
-        const auto* values = command_values(it->second, source.channel);
-        if (!values) return;  // the grant names a controller that does not drive this channel
-        target = *values;
+      case wire::SourceKind::Controller:
+        target = *command_values(commands_.at(source.controller), source.channel);
         break;
-      }
       case wire::SourceKind::Hold:
         break;  // keep last_applied_
       case wire::SourceKind::Zero:
@@ -170,22 +178,17 @@ void PlantNode::write_timing() const {
 void PlantNode::report_if_waiting(double now) {
   if (!grant_ || stop_ || waiting_reported_ == step_ || now - grant_received_s_ < 0.5 * scenario_.runtime.step_timeout_s)
     return;
-  std::vector<std::string> missing;
-  for (const auto& source : grant_->sources) {
-    if (source.kind != wire::SourceKind::Controller) continue;
-    auto it = commands_.find(source.controller);
-    if (it == commands_.end() || !command_values(it->second, source.channel)) missing.push_back(source.controller);
-  }
+  const std::vector<std::string> missing = missing_commands();
   if (missing.empty()) return;
   waiting_reported_ = step_;
-  std::string list;
-  for (const auto& id : missing) list += (list.empty() ? "\"" : ",\"") + id + "\"";
+  const nlohmann::json fields = {{"missing", missing}, {"waited_s", now - grant_received_s_}};
   wire::EventMsg e;
   e.header = wire::Header{options_.run_id, 0, step_, step_time_ns(step_, scenario_.dt_s), kPlantId};
   e.kind = "plant_waiting";
-  e.json = "{\"missing\":[" + list + "],\"waited_s\":" + std::to_string(now - grant_received_s_) + "}";
+  e.json = fields.dump();
   event_writer_.write(e);
-  spdlog::warn("plant: holding the grant for step {} for {:.2f} s without the command of {}", step_, now - grant_received_s_, list);
+  spdlog::warn("plant: holding the grant for step {} for {:.2f} s without the command of {}", step_, now - grant_received_s_,
+               fields["missing"].dump());
 }
 
 void PlantNode::announce_if_changed() {

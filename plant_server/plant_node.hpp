@@ -35,6 +35,8 @@ class PlantNode {
   void on_grants();
   void on_commands();
   void try_advance();  // mu_ held
+  /// The controllers whose command the held grant names and the plant lacks (mu_ held, grant_ set).
+  std::vector<std::string> missing_commands() const;
   void publish_state();
   void announce_if_changed();
   void report_if_waiting(double now);  // mu_ held

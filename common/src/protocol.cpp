@@ -73,6 +73,10 @@ bool takes_part(const wire::Assignment& assignment, const std::string& id) {
   return false;
 }
 
+bool is_active(const wire::Assignment& assignment, const std::string& id) {
+  return std::any_of(assignment.begin(), assignment.end(), [&](const auto& ca) { return ca.active == id; });
+}
+
 bool valid_run_id(const std::string& run_id) {
   if (run_id.empty() || run_id.size() > 64) return false;
   return std::all_of(run_id.begin(), run_id.end(), [](char c) { return std::isalnum(static_cast<unsigned char>(c)) || c == '_'; });

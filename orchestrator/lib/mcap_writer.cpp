@@ -89,9 +89,10 @@ uint16_t McapWriter::add_channel(uint16_t schema_id, const std::string& topic, c
 
 void McapWriter::message(uint16_t channel_id, uint64_t log_time_ns, uint64_t publish_time_ns, const std::string& data) {
   if (!file_) return;
+  uint64_t& count = channel_count_[channel_id];
   std::string b;
   u16(b, channel_id);
-  u32(b, sequence_[channel_id]++);
+  u32(b, static_cast<uint32_t>(count++));
   u64(b, log_time_ns);
   u64(b, publish_time_ns);
   b += data;  // the rest of the record
@@ -99,7 +100,6 @@ void McapWriter::message(uint16_t channel_id, uint64_t log_time_ns, uint64_t pub
   if (message_count_ == 0 || log_time_ns < first_time_) first_time_ = log_time_ns;
   if (log_time_ns > last_time_) last_time_ = log_time_ns;
   ++message_count_;
-  ++channel_count_[channel_id];
 }
 
 void McapWriter::flush() {

@@ -41,6 +41,16 @@ std::array<double, 3> difference(const std::array<double, 3>& a, const std::arra
 
 }  // namespace
 
+std::vector<std::pair<std::string, std::string>> take_due_swaps(PendingSwaps& pending, int64_t step,
+                                                                 std::map<std::string, std::string>& overrides) {
+  std::vector<std::pair<std::string, std::string>> due;
+  for (auto it = pending.begin(); it != pending.end() && it->first <= step; it = pending.erase(it)) {
+    overrides[it->second.first] = it->second.second;
+    due.push_back(it->second);
+  }
+  return due;
+}
+
 wire::Assignment effective_assignment(const Scenario& scenario, const PhaseSpec& phase,
                                       const std::map<std::string, std::string>& overrides,
                                       const std::map<std::string, std::set<std::string>>& extra_shadows,

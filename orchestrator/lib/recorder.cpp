@@ -106,6 +106,9 @@ void split_header(const std::string& header, std::vector<std::string>& names, st
 
 std::string json_string(const std::string& s) { return nlohmann::json(s).dump(); }
 
+/// An MCAP log time: the simulated time in ns (never negative).
+uint64_t log_time_ns(double t_s) { return static_cast<uint64_t>(std::llround(std::max(0.0, t_s) * 1e9)); }
+
 /// One CSV row as a flat JSON object; non-numeric cells (a phase or role name, nan/inf,
 /// which JSON cannot hold as numbers) become strings.
 std::string json_from_row(const std::vector<std::string>& names, const std::string& row, const std::string& text_column) {
@@ -189,6 +192,25 @@ std::string state_csv_row(const wire::StateMsg& state) {
   if (p.has_target) target_row(r, p);  // a robot alone keeps exactly the columns above
   r += "\n";
   return r;
+}
+
+void extend_span(std::vector<StepSpan>& spans, const std::string& name, int64_t k) {
+  if (spans.empty() || spans.back().name != name) spans.push_back({name, k, k});
+  else spans.back().last = k;
+}
+
+nlohmann::json summary_phases(const std::vector<StepSpan>& phases) {
+  nlohmann::json out = nlohmann::json::array();
+  for (const auto& p : phases) out.push_back({{"name", p.name}, {"first_step", p.first}, {"last_step", p.last}});
+  return out;
+}
+
+nlohmann::json summary_assignments(const std::map<std::string, std::vector<StepSpan>>& by_channel) {
+  nlohmann::json out = nlohmann::json::array();
+  for (const auto& [channel, spans] : by_channel)
+    for (const auto& s : spans)
+      out.push_back({{"channel", channel}, {"controller", s.name}, {"first_step", s.first}, {"last_step", s.last}});
+  return out;
 }
 
 Recorder::Recorder(const std::string& dir, const Scenario& scenario, bool mcap)
@@ -296,7 +318,7 @@ void Recorder::event(const nlohmann::json& event) {
   post([this, line = event.dump() + "\n", t_s] {
     std::fputs(line.c_str(), events_);
     std::fflush(events_);
-    const auto t = static_cast<uint64_t>(std::llround(std::max(0.0, t_s) * 1e9));
+    const uint64_t t = log_time_ns(t_s);
     if (mcap_) mcap_->message(mcap_events_, t, t, line.substr(0, line.size() - 1));
   });
 }
@@ -323,7 +345,7 @@ void Recorder::write_command(const wire::CommandMsg& command, const std::string&
     std::fputs(r.c_str(), commands_);
     nlohmann::json m = {{"step", command.header.step}, {"controller", command.header.writer_id}, {"role", role},
                         {"channel", ch.channel}, {"values", ch.values}};
-    const auto t = static_cast<uint64_t>(std::llround(std::max(0.0, t_s) * 1e9));
+    const uint64_t t = log_time_ns(t_s);
     if (mcap_) mcap_->message(mcap_commands_, t, t, m.dump());
   }
 }
@@ -338,11 +360,11 @@ void Recorder::write_diagnostics(const wire::CommandMsg& command, const std::str
       header += "," + name;
     }
     std::fputs((header + "\n").c_str(), d.file);
-    std::vector<std::string> names, units;
-    split_header(header, names, units);
     if (mcap_) {
+      std::vector<std::string> units;
+      split_header(header, d.columns, units);
       const std::string title = "ffsr.Diagnostics." + command.header.writer_id;
-      d.mcap_channel = mcap_->add_channel(mcap_->add_schema(title, "jsonschema", row_schema(title, names, units, {"role"})),
+      d.mcap_channel = mcap_->add_channel(mcap_->add_schema(title, "jsonschema", row_schema(title, d.columns, units, {"role"})),
                                           "/ffsr/diagnostics/" + command.header.writer_id, "json");
     }
   }
@@ -356,10 +378,8 @@ void Recorder::write_diagnostics(const wire::CommandMsg& command, const std::str
   }
   std::fputs((r + "\n").c_str(), d.file);
   if (!mcap_) return;
-  std::vector<std::string> names = {"t", "step", "role"};
-  for (const auto& n : d.names) names.push_back(n.substr(0, n.find(" {")));
-  const auto t = static_cast<uint64_t>(std::llround(std::max(0.0, t_s) * 1e9));
-  mcap_->message(d.mcap_channel, t, t, json_from_row(names, r, "role"));
+  const uint64_t t = log_time_ns(t_s);
+  mcap_->message(d.mcap_channel, t, t, json_from_row(d.columns, r, "role"));
 }
 
 void Recorder::flush_files() {

@@ -44,6 +44,9 @@ std::vector<std::string> participants_of(const wire::Assignment& assignment);
 /// True if `id` is active or shadow on some channel of `assignment`.
 bool takes_part(const wire::Assignment& assignment, const std::string& id);
 
+/// True if `id` is the active controller of some channel of `assignment`.
+bool is_active(const wire::Assignment& assignment, const std::string& id);
+
 /// A run id usable in a DDS partition name: [A-Za-z0-9_]+.
 bool valid_run_id(const std::string& run_id);
 

@@ -52,8 +52,7 @@ class McapWriter {
   uint64_t offset_ = 0;
   std::vector<Schema> schemas_;
   std::vector<Channel> channels_;
-  std::map<uint16_t, uint32_t> sequence_;       // next sequence number per channel
-  std::map<uint16_t, uint64_t> channel_count_;  // messages per channel
+  std::map<uint16_t, uint64_t> channel_count_;  // messages per channel, also the next sequence number
   uint64_t message_count_ = 0, first_time_ = 0, last_time_ = 0;
 };
 

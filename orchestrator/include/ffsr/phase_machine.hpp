@@ -24,6 +24,14 @@ wire::Assignment effective_assignment(const Scenario& scenario, const PhaseSpec&
                                       const std::map<std::string, std::set<std::string>>& extra_shadows,
                                       const std::set<std::string>& dead);
 
+/// Channel swaps waiting for their step (scenario schedule, `ffsr ctl assign`):
+/// step -> (channel, controller).
+using PendingSwaps = std::multimap<int64_t, std::pair<std::string, std::string>>;
+/// The swaps due by `step`: taken out of `pending` and applied to `overrides` for the rest of
+/// the run; returned in order, for the log.
+std::vector<std::pair<std::string, std::string>> take_due_swaps(PendingSwaps& pending, int64_t step,
+                                                                 std::map<std::string, std::string>& overrides);
+
 class PhaseMachine {
  public:
   explicit PhaseMachine(const Scenario& scenario);

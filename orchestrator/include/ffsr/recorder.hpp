@@ -36,6 +36,18 @@ std::string state_csv_header(const RobotSpec& robot);
 /// determines the values exactly.
 std::string state_csv_row(const wire::StateMsg& state);
 
+/// Consecutive steps under one name: a phase, or the controller applied on a channel.
+struct StepSpan {
+  std::string name;
+  int64_t first = 0, last = 0;
+};
+/// Step k under `name`: extends the last span, or starts one if the name changed.
+void extend_span(std::vector<StepSpan>& spans, const std::string& name, int64_t k);
+/// summary.json's `phases` array.
+nlohmann::json summary_phases(const std::vector<StepSpan>& phases);
+/// summary.json's `assignments` array, from the spans of each channel.
+nlohmann::json summary_assignments(const std::map<std::string, std::vector<StepSpan>>& by_channel);
+
 class Recorder {
  public:
   Recorder(const std::string& dir, const Scenario& scenario, bool mcap = true);
@@ -72,7 +84,8 @@ class Recorder {
   std::FILE* events_ = nullptr;
   struct DiagnosticsFile {
     std::FILE* file = nullptr;
-    std::vector<std::string> names;
+    std::vector<std::string> names;    // the diagnostics' names, with their units
+    std::vector<std::string> columns;  // every column's name without its unit (run.mcap keys)
     uint16_t mcap_channel = 0;
   };
   std::unique_ptr<McapWriter> mcap_;
