@@ -4,32 +4,17 @@
 the figures in docs/results/ch4/. Nothing here is copied from an earlier run.
 
 Usage: scripts/ch4_results.py [BIN_DIR]        (default build/bin; about four minutes)
-Needs numpy and matplotlib (Debian's python3-numpy / python3-matplotlib); if the python3 found
-first lacks them, the script re-runs itself under /usr/bin/python3.
+Needs numpy and matplotlib (see scripts/results_common.py).
 """
 import argparse
 import copy
-import csv
 import json
 import math
 import os
-import subprocess
-import sys
 import time
 
-try:
-    import matplotlib
-    import numpy as np
-except ImportError:
-    if os.path.exists("/usr/bin/python3") and os.path.realpath(sys.executable) != os.path.realpath("/usr/bin/python3"):
-        os.execv("/usr/bin/python3", ["/usr/bin/python3"] + sys.argv)
-    raise
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+from results_common import ROOT, Runner, config, np, plt, read_columns, save_figure
 RESULTS = os.path.join(ROOT, "results", "ch4")
-FIGS = os.path.join(ROOT, "docs", "results", "ch4")
 PAGE = os.path.join(ROOT, "docs", "results-chapter4.md")
 CH = ["phi1", "phi2", "phi3", "alpha", "beta", "gamma"]
 CH_TEX = ["e_1 (φ1)", "e_2 (φ2)", "e_3 (φ3)", "e_α", "e_β", "e_γ"]
@@ -54,41 +39,9 @@ SWEEP_T = 25.0  # horizon of the lambda sweep (small lambda converges slowly)
 # Running
 # ---------------------------------------------------------------------------------------------
 
-class Runner:
-    def __init__(self, bin_dir, reuse=False):
-        self.bin = bin_dir
-        self.reuse = reuse
-        self.env = dict(os.environ)
-        self.env.setdefault("CYCLONEDDS_URI", "file://" + os.path.join(ROOT, "configs", "dds", "localhost.xml"))
-        self.count = 0
-        self.wall = 0.0
-        os.makedirs(os.path.join(RESULTS, "scenarios"), exist_ok=True)
-
-    def run(self, name, scenario, may_fault=False):
-        """Writes the scenario, runs it with `ffsr run --quiet`, returns a Run. A run that ends in a
-        fault is an error unless `may_fault` (then its Run has what was recorded)."""
-        path = os.path.join(RESULTS, "scenarios", name + ".json")
-        with open(path, "w") as f:
-            json.dump(scenario, f, indent=1)
-        out = os.path.join(RESULTS, name)
-        rid = "ch4r_%s_%d" % ("".join(c if c.isalnum() else "_" for c in name), os.getpid())
-        if self.reuse and os.path.exists(os.path.join(out, "summary.json")):
-            self.count += 1
-            return Run(name, out, scenario)
-        t0 = time.time()
-        p = subprocess.run([os.path.join(self.bin, "ffsr"), "run", path, "--out", out, "--run-id", rid, "--quiet"],
-                           env=self.env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-        self.wall += time.time() - t0
-        self.count += 1
-        if p.returncode != 0 and not (may_fault and p.returncode == 2):
-            raise RuntimeError("ffsr run %s failed (%d):\n%s" % (path, p.returncode, p.stdout))
-        print("  %-40s %5.1f s" % (name, time.time() - t0), flush=True)
-        return Run(name, out, scenario)
-
-
-def config(name):
-    with open(os.path.join(ROOT, "configs", name + ".json")) as f:
-        return json.load(f)
+def run_scenario(R, name, scenario, may_fault=False):
+    out, _ = R.run(name, scenario, may_fault)
+    return Run(name, out, scenario)
 
 
 def variant(base, dt=None, after=None, **params):
@@ -101,19 +54,6 @@ def variant(base, dt=None, after=None, **params):
     for k, v in params.items():
         s["controllers"][0]["params"][k] = v
     return s
-
-
-def read_csv(path):
-    with open(path) as f:
-        rows = list(csv.reader(f))
-    names = [h.split(" {")[0] for h in rows[0]]
-    cols = {}
-    for j, n in enumerate(names):
-        try:
-            cols[n] = np.array([float(r[j]) if r[j] != "" else np.nan for r in rows[1:]])
-        except ValueError:
-            cols[n] = [r[j] for r in rows[1:]]
-    return cols
 
 
 def euler_xyz(w, x, y, z):
@@ -129,7 +69,7 @@ def euler_xyz(w, x, y, z):
 class Run:
     def __init__(self, name, out, scenario):
         self.name, self.out, self.scenario = name, out, scenario
-        self.s = read_csv(os.path.join(out, "state.csv"))
+        self.s = read_columns(os.path.join(out, "state.csv"))
         with open(os.path.join(out, "summary.json")) as f:
             self.summary = json.load(f)
         self.t = self.s["t"]
@@ -139,7 +79,7 @@ class Run:
                                [np.degrees(a), np.degrees(b), np.degrees(c)])
 
     def diag(self, controller):
-        return read_csv(os.path.join(self.out, "diagnostics_%s.csv" % controller))
+        return read_columns(os.path.join(self.out, "diagnostics_%s.csv" % controller))
 
     def momentum(self):
         L = np.vstack([self.s["L_" + a] for a in "xyz"])
@@ -246,10 +186,7 @@ def table(header, rows):
 
 
 def savefig(fig, name):
-    os.makedirs(FIGS, exist_ok=True)
-    fig.savefig(os.path.join(FIGS, name), dpi=110)
-    plt.close(fig)
-    return "results/ch4/" + name
+    return save_figure(fig, "ch4", name)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -263,7 +200,7 @@ def main():
                     help="re-read the runs already in results/ch4 instead of running them (for editing the page "
                          "only; the published page comes from fresh runs)")
     a = ap.parse_args()
-    R = Runner(os.path.abspath(a.bin), a.reuse)
+    R = Runner(os.path.abspath(a.bin), RESULTS, "ch4r", a.reuse)
     t_start = time.time()
     md = []
     runs = {}
@@ -272,38 +209,38 @@ def main():
     print("set-point (§4.6.1)")
     base = {"csmc": config("ch4_setpoint_csmc"), "asmc": config("ch4_setpoint_asmc"), "avsc": config("default")}
     for law in LAWS:
-        runs["sp", law] = R.run("setpoint_" + law, base[law])
+        runs["sp", law] = run_scenario(R, "setpoint_" + law, base[law])
     ts = {law: settling_times(runs["sp", law]) for law in LAWS}
     # Variants of the open points.
     var = {}
     eps_rad = variant(base["csmc"], epsilon_r_rad_s=0.1)
     del eps_rad["controllers"][0]["params"]["epsilon_r_deg_s"]
-    var["csmc_eps_rad"] = R.run("setpoint_csmc_eps_0p1_rad_s", eps_rad)
-    var["csmc_exact"] = R.run("setpoint_csmc_exact_model", variant(base["csmc"], mass_scale=1.0, inertia_scale=1.0))
-    var["avsc_exact"] = R.run("setpoint_avsc_exact_model", variant(base["avsc"], mass_scale=1.0, inertia_scale=1.0))
+    var["csmc_eps_rad"] = run_scenario(R, "setpoint_csmc_eps_0p1_rad_s", eps_rad)
+    var["csmc_exact"] = run_scenario(R, "setpoint_csmc_exact_model", variant(base["csmc"], mass_scale=1.0, inertia_scale=1.0))
+    var["avsc_exact"] = run_scenario(R, "setpoint_avsc_exact_model", variant(base["avsc"], mass_scale=1.0, inertia_scale=1.0))
     lit = copy.deepcopy(base["asmc"])
     lit["controllers"][0]["params"] = {k: v for k, v in lit["controllers"][0]["params"].items() if k != "form"}
     lit["controllers"][0]["params"]["form"] = "literal"
-    var["asmc_literal"] = R.run("setpoint_asmc_literal", lit, may_fault=True)
-    var["asmc_literal_sampled"] = R.run("setpoint_asmc_literal_sampled_layer", variant(lit, sampled_boundary_layer="true"))
-    var["asmc_500Hz"] = R.run("setpoint_asmc_500Hz", variant(base["asmc"], dt=0.002))
-    var["asmc_fixed_layer"] = R.run("setpoint_asmc_calibrated_fixed_layer", variant(base["asmc"], sampled_boundary_layer="false"),
+    var["asmc_literal"] = run_scenario(R, "setpoint_asmc_literal", lit, may_fault=True)
+    var["asmc_literal_sampled"] = run_scenario(R, "setpoint_asmc_literal_sampled_layer", variant(lit, sampled_boundary_layer="true"))
+    var["asmc_500Hz"] = run_scenario(R, "setpoint_asmc_500Hz", variant(base["asmc"], dt=0.002))
+    var["asmc_fixed_layer"] = run_scenario(R, "setpoint_asmc_calibrated_fixed_layer", variant(base["asmc"], sampled_boundary_layer="false"),
                                     may_fault=True)
     avsc_h = {}
     for frac in (0.2, 0.5):
         mm = base["avsc"]["controllers"][0]["params"]["M_max"]
-        avsc_h[frac] = R.run("setpoint_avsc_hmax_%02d" % int(100 * frac),
+        avsc_h[frac] = run_scenario(R, "setpoint_avsc_hmax_%02d" % int(100 * frac),
                              variant(base["avsc"], h_max=[frac * m for m in mm]))
 
     # The thesis's uncertainty as printed (seed L5560): B = -0.95 B_hat besides A = 1.1 A_hat,
     # posed as an error of the controllers' model (coriolis_scale; the plant stays physical).
-    thesis_b = {law: R.run("setpoint_%s_thesis_B" % law, variant(base[law], coriolis_scale=THESIS_B_SCALE)) for law in LAWS}
+    thesis_b = {law: run_scenario(R, "setpoint_%s_thesis_B" % law, variant(base[law], coriolis_scale=THESIS_B_SCALE)) for law in LAWS}
 
     print("ASMC calibration grid (tau_max x f_scale)")
     grid = {}
     for tm in CAL_TAU:
         for fs in CAL_F:
-            r = R.run("asmc_cal_tau%03d_f%03d" % (int(round(100 * tm)), int(round(100 * fs))),
+            r = run_scenario(R, "asmc_cal_tau%03d_f%03d" % (int(round(100 * tm)), int(round(100 * fs))),
                       variant(base["asmc"], tau_max_Nm=tm, f_scale=fs))
             tsr = settling_times(r)
             cost = sum(((x - y) / y) ** 2 for x, y in zip(tsr, THESIS["asmc"])) if all(map(math.isfinite, tsr)) else float("inf")
@@ -315,31 +252,31 @@ def main():
     print("lambda sweep (Figs 4.8, 4.9)")
     sweep = {}
     for lam in LAMBDAS:
-        r = R.run("lambda_%04.1f" % lam, variant(base["asmc"], after=SWEEP_T, **{"lambda": lam}))
+        r = run_scenario(R, "lambda_%04.1f" % lam, variant(base["asmc"], after=SWEEP_T, **{"lambda": lam}))
         sweep[lam] = (settling_times(r), r.energy(), float(r.s["kinetic_energy"][-1]))
         extra_momentum.append(r.momentum())
         del r
 
     print("tracking (§4.6.2)")
     for law in LAWS:
-        runs["tr", law] = R.run("tracking_" + law, config("ch4_tracking_" + law))
+        runs["tr", law] = run_scenario(R, "tracking_" + law, config("ch4_tracking_" + law))
     for law in ("csmc", "asmc"):
-        runs["tr500", law] = R.run("tracking_%s_500Hz" % law, variant(config("ch4_tracking_" + law), dt=0.002))
+        runs["tr500", law] = run_scenario(R, "tracking_%s_500Hz" % law, variant(config("ch4_tracking_" + law), dt=0.002))
     for law in LAWS:
-        runs["trB", law] = R.run("tracking_%s_thesis_B" % law,
+        runs["trB", law] = run_scenario(R, "tracking_%s_thesis_B" % law,
                                  variant(config("ch4_tracking_" + law), coriolis_scale=THESIS_B_SCALE))
     for law in ("csmc", "asmc"):
-        runs["trB500", law] = R.run("tracking_%s_thesis_B_500Hz" % law,
+        runs["trB500", law] = run_scenario(R, "tracking_%s_thesis_B_500Hz" % law,
                                     variant(config("ch4_tracking_" + law), dt=0.002, coriolis_scale=THESIS_B_SCALE))
 
     print("task space (§4.6.3)")
     for sc in ("s1", "s2"):
         for m in ("direct", "indirect"):
-            runs["ts", sc, m] = R.run("task_%s_%s" % (sc, m), config("ch4_task_%s_%s" % (sc, m)))
+            runs["ts", sc, m] = run_scenario(R, "task_%s_%s" % (sc, m), config("ch4_task_%s_%s" % (sc, m)))
 
     print("controller comparison runs")
-    runs["swap"] = R.run("swap_csmc_to_avsc", config("ch4_swap_csmc_to_avsc"))
-    runs["shadow"] = R.run("shadow_asmc_beside_avsc", config("ch4_shadow_asmc"))
+    runs["swap"] = run_scenario(R, "swap_csmc_to_avsc", config("ch4_swap_csmc_to_avsc"))
+    runs["shadow"] = run_scenario(R, "shadow_asmc_beside_avsc", config("ch4_shadow_asmc"))
 
     # -----------------------------------------------------------------------------------------
     # Figures

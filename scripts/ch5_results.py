@@ -4,32 +4,16 @@
 the figures in docs/results/ch5/. Nothing here is copied from an earlier run.
 
 Usage: scripts/ch5_results.py [BIN_DIR]        (default build/bin; about two minutes)
-Needs numpy and matplotlib (Debian's python3-numpy / python3-matplotlib); if the python3 found
-first lacks them, the script re-runs itself under /usr/bin/python3.
+Needs numpy and matplotlib (see scripts/results_common.py).
 """
 import argparse
 import copy
-import csv
 import json
 import math
 import os
-import subprocess
-import sys
-import time
 
-try:
-    import matplotlib
-    import numpy as np
-except ImportError:
-    if os.path.exists("/usr/bin/python3") and os.path.realpath(sys.executable) != os.path.realpath("/usr/bin/python3"):
-        os.execv("/usr/bin/python3", ["/usr/bin/python3"] + sys.argv)
-    raise
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+from results_common import ROOT, Runner, config, np, plt, read_columns, save_figure
 RESULTS = os.path.join(ROOT, "results", "ch5")
-FIGS = os.path.join(ROOT, "docs", "results", "ch5")
 PAGE = os.path.join(ROOT, "docs", "results-chapter5.md")
 
 
@@ -58,58 +42,10 @@ class Run:
         return self.s[col][int(np.argmin(np.abs(self.t - t)))]
 
 
-def read_columns(path):
-    with open(path) as f:
-        rows = list(csv.reader(f))
-    names = [x.split(" {")[0] for x in rows[0]]
-    cols = {}
-    for j, n in enumerate(names):
-        vals = [r[j] for r in rows[1:]]
-        try:
-            cols[n] = np.array([float(v) if v != "" else np.nan for v in vals])
-        except ValueError:
-            cols[n] = np.array(vals)
-    return cols
-
-
-class Runner:
-    def __init__(self, bin_dir):
-        self.bin = bin_dir
-        self.env = dict(os.environ)
-        self.env.setdefault("CYCLONEDDS_URI", "file://" + os.path.join(ROOT, "configs", "dds", "localhost.xml"))
-        self.wall = 0.0
-        self.count = 0
-        os.makedirs(os.path.join(RESULTS, "scenarios"), exist_ok=True)
-
-    def run(self, name, scenario):
-        path = os.path.join(RESULTS, "scenarios", name + ".json")
-        with open(path, "w") as f:
-            json.dump(scenario, f, indent=1)
-        out = os.path.join(RESULTS, name)
-        rid = "ch5r_%s_%d" % (name, os.getpid())
-        t0 = time.time()
-        p = subprocess.run([os.path.join(self.bin, "ffsr"), "run", path, "--out", out, "--run-id", rid, "--quiet"],
-                           env=self.env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-        if p.returncode == 2 and "at step 0:" in p.stdout:
-            # A command for step 0 lost at start-up on a loaded machine (a runtime issue, not the
-            # physics): say so, and run it once more.
-            print("  %s: %s; running it again" % (name, p.stdout.splitlines()[0]), flush=True)
-            p = subprocess.run([os.path.join(self.bin, "ffsr"), "run", path, "--out", out, "--run-id", rid + "b", "--quiet"],
-                               env=self.env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-        wall = time.time() - t0
-        self.wall += wall
-        self.count += 1
-        if p.returncode != 0:
-            raise RuntimeError("ffsr run %s failed (%d):\n%s" % (path, p.returncode, p.stdout))
-        with open(os.path.join(out, "summary.json")) as f:
-            summary = json.load(f)
-        print("  %-22s %6d steps, %5.1f s wall" % (name, summary["steps"], wall), flush=True)
-        return Run(name, out, summary, wall)
-
-
-def config(name):
-    with open(os.path.join(ROOT, "configs", name)) as f:
-        return json.load(f)
+def run_scenario(runner, name, scenario):
+    out, wall = runner.run(name, scenario)
+    with open(os.path.join(out, "summary.json")) as f:
+        return Run(name, out, json.load(f), wall)
 
 
 def controller(scenario, cid):
@@ -177,11 +113,7 @@ def capture_metrics(run, horizon=5.0):
 # ---------------------------------------------------------------------------------------------
 
 def save(fig, name):
-    os.makedirs(FIGS, exist_ok=True)
-    fig.tight_layout()
-    fig.savefig(os.path.join(FIGS, name), dpi=110)
-    plt.close(fig)
-    return "results/ch5/" + name
+    return save_figure(fig, "ch5", name, tight=True)
 
 
 def phase_lines(ax, run, labels=False):
@@ -417,40 +349,40 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("bin", nargs="?", default=os.path.join(ROOT, "build", "bin"))
     bin_dir = os.path.abspath(ap.parse_args().bin)
-    runner = Runner(bin_dir)
+    runner = Runner(bin_dir, RESULTS, "ch5r")
     print("Chapter 5 runs (fresh, multi-process, %s):" % bin_dir)
 
     ex1_s = config("ch5_ex1_capture.json")
-    ex1 = runner.run("ex1", ex1_s)
+    ex1 = run_scenario(runner, "ex1", ex1_s)
     v = copy.deepcopy(ex1_s)
     v["max_time_s"] = 6.0
     for cid in ("capture_hybrid", "capture_base"):
         controller(v, cid)["params"].update(model_A_factor=1, model_B_factor=1)
     controller(v, "capture_hybrid")["params"]["velocity_decomposition"] = "exact"
-    ex1_exact = runner.run("ex1_exact_model", v)
+    ex1_exact = run_scenario(runner, "ex1_exact_model", v)
     v = copy.deepcopy(ex1_s)
     v["max_time_s"] = 6.0
     controller(v, "capture_hybrid")["params"]["velocity_decomposition"] = "exact"
-    ex1_exact_dec = runner.run("ex1_exact_decomposition", v)
+    ex1_exact_dec = run_scenario(runner, "ex1_exact_decomposition", v)
     v = copy.deepcopy(ex1_s)
     v["max_time_s"] = 6.0
     controller(v, "capture_hybrid")["params"]["force_peak_N"] = 4
-    ex1_4n = runner.run("ex1_4N_peak", v)
+    ex1_4n = run_scenario(runner, "ex1_4N_peak", v)
 
     ex2_s = config("ch5_ex2_screw_k400.json")
-    ex2 = runner.run("ex2_k400", ex2_s)
+    ex2 = run_scenario(runner, "ex2_k400", ex2_s)
     v = config("ch5_ex2_screw_k200.json")
-    ex2_200 = runner.run("ex2_k200", v)
+    ex2_200 = run_scenario(runner, "ex2_k200", v)
     v = copy.deepcopy(ex2_s)
     v["max_time_s"] = 6.0
     controller(v, "capture_hybrid")["params"]["thread_compensation"] = "off"
-    ex2_lit = runner.run("ex2_k400_literal_545", v)
+    ex2_lit = run_scenario(runner, "ex2_k400_literal_545", v)
 
     mis_s = config("ch5_mission.json")
-    mis = runner.run("mission", mis_s)
+    mis = run_scenario(runner, "mission", mis_s)
     v = copy.deepcopy(mis_s)
     v["target"]["latch"]["hold_s"] = 0
-    mis_now = runner.run("mission_latch_at_once", v)
+    mis_now = run_scenario(runner, "mission_latch_at_once", v)
 
     # ---------------- numbers
     m1 = capture_metrics(ex1)
@@ -710,7 +642,7 @@ def main():
     os.makedirs(os.path.dirname(PAGE), exist_ok=True)
     with open(PAGE, "w") as f:
         f.write("\n".join(L) + "\n")
-    print("wrote %s and %d figures in %s" % (PAGE, len(figs), FIGS))
+    print("wrote %s and %d figures in %s" % (PAGE, len(figs), os.path.join(ROOT, "docs", "results", "ch5")))
 
 
 DECISIONS = [
