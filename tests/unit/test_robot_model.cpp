@@ -10,19 +10,8 @@
 #include <gtest/gtest.h>
 
 #include "ffsr/robot_model.hpp"
+#include "alloc_counter.hpp"
 #include "test_robots.hpp"
-
-// ---- Allocation counter: every heap allocation goes through malloc (operator new and
-// Eigen's aligned_malloc both call it), so interposing it counts them all.
-namespace {
-std::atomic<bool> g_counting{false};
-std::atomic<long> g_allocations{0};
-}  // namespace
-extern "C" void* __libc_malloc(std::size_t size);
-extern "C" void* malloc(std::size_t size) {
-  if (g_counting.load(std::memory_order_relaxed)) g_allocations.fetch_add(1, std::memory_order_relaxed);
-  return __libc_malloc(size);
-}
 
 namespace ffsr {
 namespace {

@@ -20,18 +20,8 @@
 
 #include "ffsr/controller.hpp"
 #include "ffsr/robot_model.hpp"
+#include "alloc_counter.hpp"
 #include "plant_model.hpp"
-
-// Counts heap allocations while g_counting is set (the per-step path must not allocate).
-namespace {
-std::atomic<bool> g_counting{false};
-std::atomic<long> g_allocations{0};
-}  // namespace
-extern "C" void* __libc_malloc(std::size_t size);
-extern "C" void* malloc(std::size_t size) {
-  if (g_counting.load(std::memory_order_relaxed)) g_allocations.fetch_add(1, std::memory_order_relaxed);
-  return __libc_malloc(size);
-}
 
 namespace ffsr {
 namespace {
