@@ -15,6 +15,7 @@
 #include "ffsr/cli.hpp"
 #include "ffsr/controller.hpp"
 #include "ffsr/protocol.hpp"
+#include "ffsr/trace.hpp"
 #include "ffsr/wire.hpp"
 
 namespace ffsr {
@@ -78,6 +79,7 @@ class ControllerClient {
  private:
   void on_states() {
     std::lock_guard<std::mutex> lock(mu_);
+    trace_.mark(last_step_ + 1, "state_in");
     for (const auto& state : state_reader_.take()) {
       if (state.header.run_id != run_id_ || state.header.step <= last_step_) continue;
       last_step_ = state.header.step;
@@ -88,6 +90,7 @@ class ControllerClient {
   }
 
   void answer(const wire::StateMsg& state) {
+    trace_.mark(state.header.step, "compute_begin");
     const auto t0 = std::chrono::steady_clock::now();
     ControllerInput in{state.header.step, static_cast<double>(state.header.t_ns) * 1e-9, state.phase, &state.plant};
     ControllerOutput out;
@@ -101,7 +104,9 @@ class ControllerClient {
       if (inject_kind_ == "size") cmd.channels[0].values.push_back(0.0);
     }
     cmd.compute_ns = std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now() - t0).count();
+    trace_.mark(state.header.step, "compute_end");
     command_writer_.write(cmd);
+    trace_.mark(state.header.step, "write_end");
   }
 
   void announce_if_changed() {
@@ -134,6 +139,7 @@ class ControllerClient {
   wire::Reader<wire::StateMsg> state_reader_;
   wire::Reader<wire::RunStatusMsg> status_reader_;
   std::mutex mu_;
+  StepTrace trace_{"controller_" + spec_.id};  // FFSR_TRACE=DIR
   int64_t last_step_ = -1;
   double last_state_s_ = 0;
   bool announced_ = false, ready_ = false;

@@ -9,6 +9,7 @@
 namespace {
 const char* kUsage =
     "usage: ffsr-orchestrator --scenario FILE --run-id ID --out DIR [--paused] [--debug] [--no-mcap]\n"
+    "                         [--inject drop-command:CONTROLLER@STEP]   (fault injection, for tests)\n"
     "exit status: 0 completed, 1 error, 2 fault, 3 stopped\n";
 }
 
@@ -26,6 +27,7 @@ int main(int argc, char** argv) {
     options.debug = args.has("debug");
     options.start_paused = args.has("paused");
     options.mcap = !args.has("no-mcap");
+    if (args.has("inject")) options.drop = ffsr::parse_drop_command(args.get("inject", ""));
     if (!ffsr::valid_run_id(options.run_id)) throw std::runtime_error("--run-id: expected [A-Za-z0-9_]+, got " + options.run_id);
     const ffsr::Scenario scenario = ffsr::load_scenario(options.scenario_path);
     ffsr::install_stop_handlers();

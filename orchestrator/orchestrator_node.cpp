@@ -67,11 +67,13 @@ OrchestratorNode::OrchestratorNode(const Scenario& scenario, const OrchestratorO
 
 void OrchestratorNode::on_states() {
   std::lock_guard<std::mutex> lock(mu_);
+  trace_.mark(last_state_step_ + 1, "state_in");
   for (auto& s : state_reader_.take()) handle_state(s);
 }
 
 void OrchestratorNode::on_commands() {
   std::lock_guard<std::mutex> lock(mu_);
+  trace_.mark(last_state_step_, "command_in");
   for (auto& c : command_reader_.take()) handle_command(c);
   flush_commands();
 }
@@ -182,8 +184,12 @@ void OrchestratorNode::handle_state(wire::StateMsg& state) {
     return;
   }
   const int64_t k = state.header.step;
-  if (k > 0 && grant_) {  // what the plant applied over step k-1: the last revision it was sent
-    for (const auto& src : grant_->sources) {
+  if (k > 0 && grant_) {  // what the plant applied over step k-1: the revision it says it applied
+    const uint32_t r = state.applied_grant_revision;
+    if (r >= granted_sources_.size())
+      reject(kPlantId, k, "state says it applied revision " + std::to_string(r) + " of grant " + std::to_string(k - 1) +
+                              ", which was never sent");
+    for (const auto& src : granted_sources_[std::min<size_t>(r, granted_sources_.size() - 1)]) {
       const std::string who = src.kind == wire::SourceKind::Controller ? src.controller
                               : src.kind == wire::SourceKind::Hold     ? kHoldSource
                                                                        : kZeroSource;
@@ -234,6 +240,7 @@ void OrchestratorNode::handle_state(wire::StateMsg& state) {
   maybe_grant();  // first: the grant is on the step's critical path, the recording is not
   recorder_.state(last_state_);
   flush_commands();
+  trace_.mark(k, "state_done");  // guards evaluated, grant sent, state queued for recording
 }
 
 void OrchestratorNode::maybe_grant() {
@@ -256,7 +263,10 @@ void OrchestratorNode::send_grant() {
   g.next_phase = next_phase_;
   g.next_assignment = assignment_for(next_phase_, k + 1);
   grant_ = g;
+  granted_sources_ = {g.sources};
+  trace_.mark(k, "grant_write_begin");
   grant_writer_.write(g);
+  trace_.mark(k, "grant_write_end");
   grant_sent_s_ = wall_seconds();
   plant_deadline_s_ = grant_sent_s_ + scenario_.runtime.step_timeout_s;
 }
@@ -269,10 +279,7 @@ std::vector<wire::ChannelSource> OrchestratorNode::sources_for(const wire::Assig
       auto it = overrides_.find(ca.channel);
       who = it != overrides_.end() ? it->second : kHoldSource;
     }
-    wire::ChannelSource src{ca.channel, wire::SourceKind::Controller, who};
-    if (who == kHoldSource) src = {ca.channel, wire::SourceKind::Hold, ""};
-    if (who == kZeroSource) src = {ca.channel, wire::SourceKind::Zero, ""};
-    sources.push_back(src);
+    sources.push_back(channel_source(ca.channel, who));
   }
   return sources;
 }
@@ -301,6 +308,10 @@ void OrchestratorNode::handle_command(wire::CommandMsg& cmd) {
   if (mode_ == Mode::Ended) return;
   const std::string id = cmd.header.writer_id;
   const int64_t k = cmd.header.step;
+  if (id == options_.drop.controller && k == options_.drop.step) {
+    spdlog::warn("orchestrator: dropping the command of {} for step {} (--inject)", id, k);
+    return;
+  }
   if (cmd.header.run_id != options_.run_id) return reject(id, k, "command from another run (" + cmd.header.run_id + ")");
   if (cmd.header.epoch != 0) return reject(id, k, "command from epoch " + std::to_string(cmd.header.epoch));
   if (!scenario_.find_controller(id)) return reject(id, k, "command from a stranger (not a controller of this scenario)");
@@ -393,6 +404,7 @@ void OrchestratorNode::fault(const std::string& participant, const std::string& 
   if (grant_ && !channels.empty()) {  // the plant is waiting at this step: tell it what to apply instead
     grant_->revision += 1;
     grant_->sources = sources_for(last_state_.assignment);
+    granted_sources_.push_back(grant_->sources);
     grant_->next_assignment = assignment_for(next_phase_, last_state_step_ + 1);
     grant_writer_.write(*grant_);
     plant_deadline_s_ = wall_seconds() + scenario_.runtime.step_timeout_s;
@@ -488,10 +500,20 @@ void OrchestratorNode::publish_status() {
   s.sim_time_s = last_state_step_ >= 0 ? step_time_s(last_state_step_, scenario_.dt_s) : 0;
   s.wall_time_s = started_s_ > 0 ? (mode_ == Mode::Ended ? ended_s_ : last_status_s_) - started_s_ : 0;
   s.phase = last_state_.phase;
-  s.mode = mode_ == Mode::Waiting ? "waiting" : mode_ == Mode::Running ? "running" : mode_ == Mode::Paused ? "paused" : "ended";
+  s.mode = mode_name();
   s.end_reason = end_reason_;
   s.assignment = last_state_.assignment;
   status_writer_.write(s);
+}
+
+const char* OrchestratorNode::mode_name() const {
+  switch (mode_) {
+    case Mode::Waiting: return "waiting";
+    case Mode::Ended: return "ended";
+    default: break;
+  }
+  if (last_state_step_ < 0) return "starting";  // the start grant is out, State{0} not yet in
+  return mode_ == Mode::Running ? "running" : "paused";
 }
 
 int64_t OrchestratorNode::decided_through() const { return last_state_step_ + (grant_ ? 1 : 0); }
@@ -508,7 +530,7 @@ std::string OrchestratorNode::reply_to(const wire::ControlRequestMsg& req) {
       std::ostringstream s;
       s << "step " << last_state_step_ << ", t " << step_time_s(std::max<int64_t>(0, last_state_step_), scenario_.dt_s)
         << " s, phase " << last_state_.phase << ", mode "
-        << (mode_ == Mode::Waiting ? "waiting" : mode_ == Mode::Running ? "running" : "paused");
+        << mode_name();
       for (const auto& ca : last_state_.assignment) {
         s << ", " << ca.channel << "=" << ca.active;
         for (const auto& sh : ca.shadows) s << " (shadow " << sh << ")";

@@ -13,7 +13,9 @@
 #include <nlohmann/json.hpp>
 
 #include "ffsr/phase_machine.hpp"
+#include "ffsr/cli.hpp"
 #include "ffsr/protocol.hpp"
+#include "ffsr/trace.hpp"
 #include "ffsr/recorder.hpp"
 #include "ffsr/wire.hpp"
 
@@ -26,6 +28,9 @@ struct OrchestratorOptions {
   bool debug = false;         // no wall-clock timeouts
   bool start_paused = false;  // hold at step 0 until `ffsr ctl resume`
   bool mcap = true;           // also write run.mcap
+  // Fault injection for tests: this command is dropped on arrival, as if lost in transit (its
+  // writer died between sending to the plant and sending to the orchestrator).
+  DroppedCommand drop;
 };
 
 class OrchestratorNode {
@@ -69,12 +74,15 @@ class OrchestratorNode {
   void log_event(const std::string& kind, int64_t step, nlohmann::json fields);
   void publish_status();
   std::string reply_to(const wire::ControlRequestMsg& req);
+  /// waiting (start barrier), starting (State{0} not in yet), running, paused, ended.
+  const char* mode_name() const;
   int64_t decided_through() const;
   nlohmann::json summary() const;
 
   const Scenario& scenario_;
   OrchestratorOptions options_;
   std::mutex mu_;
+  StepTrace trace_{"orchestrator"};  // FFSR_TRACE=DIR: where a step's time goes
   Recorder recorder_;
   PhaseMachine phases_;
   wire::Domain domain_;
@@ -97,6 +105,7 @@ class OrchestratorNode {
   wire::StateMsg last_state_;
   std::string next_phase_;        // phase for last_state_step_ + 1 ("end" when over)
   std::optional<wire::GrantMsg> grant_;  // for last_state_step_, once sent
+  std::vector<std::vector<wire::ChannelSource>> granted_sources_;  // of each revision of grant_
   double grant_sent_s_ = 0;
   double plant_deadline_s_ = 0;
   std::map<int64_t, StepCommands> steps_;

@@ -65,7 +65,7 @@ int run_standalone(const ffsr::Scenario& scenario, long steps, const std::string
     steps = static_cast<long>(recorded.size());
   }
   std::vector<double> joints(n), wheels(m);
-  double snapshot_checksum = 0;
+  double snapshot_checksum = 0, integrate_s = 0, snapshot_s = 0;
   const double t0 = ffsr::wall_seconds();
   for (long k = 0; k < steps; ++k) {
     if (!recorded.empty()) {
@@ -75,13 +75,18 @@ int run_standalone(const ffsr::Scenario& scenario, long steps, const std::string
       for (size_t i = 0; i < n; ++i) joints[i] = 0.5 * std::sin(0.01 * k + i);
       for (size_t i = 0; i < m; ++i) wheels[i] = 0.2 * std::cos(0.013 * k + i);
     }
+    const double a0 = ffsr::wall_seconds();
     model.set_torques(joints, wheels);
     model.advance_to(ffsr::step_time_s(k + 1, scenario.dt_s));
+    const double a1 = ffsr::wall_seconds();
     snapshot_checksum += model.snapshot().kinetic_energy_J;  // the plant publishes one per step
+    integrate_s += a1 - a0;
+    snapshot_s += ffsr::wall_seconds() - a1;
   }
   const double wall = ffsr::wall_seconds() - t0;
-  std::printf("{\"steps\": %ld, \"wall_s\": %.6f, \"steps_per_s\": %.1f, \"us_per_step\": %.2f, \"checksum\": %.17g}\n",
-              steps, wall, steps / wall, 1e6 * wall / steps, snapshot_checksum);
+  std::printf("{\"steps\": %ld, \"wall_s\": %.6f, \"steps_per_s\": %.1f, \"us_per_step\": %.2f, \"integrate_us_per_step\": %.2f, "
+              "\"snapshot_us_per_step\": %.2f, \"checksum\": %.17g}\n",
+              steps, wall, steps / wall, 1e6 * wall / steps, 1e6 * integrate_s / steps, 1e6 * snapshot_s / steps, snapshot_checksum);
   return 0;
 }
 
@@ -100,14 +105,7 @@ int main(int argc, char** argv) {
     ffsr::PlantNodeOptions options;
     options.run_id = args.required("run-id");
     options.debug = args.has("debug");
-    if (args.has("inject")) {  // fault injection for tests
-      const std::string inject = args.get("inject", "");
-      const auto colon = inject.find(':'), at = inject.find('@');
-      if (inject.rfind("drop-command:", 0) != 0 || at == std::string::npos || at < colon)
-        throw std::runtime_error("--inject: expected drop-command:CONTROLLER@STEP, got " + inject);
-      options.drop_command_of = inject.substr(colon + 1, at - colon - 1);
-      options.drop_command_step = std::stol(inject.substr(at + 1));
-    }
+    if (args.has("inject")) options.drop = ffsr::parse_drop_command(args.get("inject", ""));  // fault injection for tests
     ffsr::install_stop_handlers();
     ffsr::PlantNode node(scenario, options);
     return node.run();

@@ -617,6 +617,37 @@ void PlantModel::advance_to(double t_s) {
 
 double PlantModel::time_s() const { return impl_->integrator->getTime(); }
 
+// Only what a step changes: time, the continuous state y = (q, u, z), the held torques (the
+// one discrete state variable, the motor forces, is rebuilt from them) and the latch count.
+// A whole SimTK::State copy costs a quarter of a step; this costs about a microsecond.
+struct PlantModel::Checkpoint {
+  const World* world;
+  double t;
+  SimTK::Vector y;
+  Impl::Applied pending, applied;
+  double latch_held_s;
+};
+
+std::shared_ptr<const PlantModel::Checkpoint> PlantModel::checkpoint() const {
+  const Impl& m = *impl_;
+  const SimTK::State& s = m.integrator->getState();
+  return std::make_shared<const Checkpoint>(Checkpoint{m.world.get(), s.getTime(), s.getY(), m.pending, m.applied, m.latch_held_s});
+}
+
+void PlantModel::restore(const Checkpoint& c) {
+  Impl& m = *impl_;
+  if (c.world != m.world.get()) throw std::logic_error("PlantModel::restore: the multibody was rebuilt since the checkpoint");
+  SimTK::State state = m.integrator->getState();
+  state.setTime(c.t);
+  state.updY() = c.y;
+  m.pending = c.pending;
+  m.applied = c.applied;
+  m.latch_held_s = c.latch_held_s;
+  m.set_motor_forces(state, m.pending.joint_torque, m.pending.wheel_torque);
+  m.world->system.realize(state, SimTK::Stage::Velocity);
+  m.integrator->initialize(state);
+}
+
 PlantSnapshot PlantModel::snapshot() const {
   const Impl& m = *impl_;
   const World& w = *m.world;

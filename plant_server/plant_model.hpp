@@ -33,6 +33,14 @@ class PlantModel {
   double time_s() const;
   PlantSnapshot snapshot() const;
 
+  /// The model at one instant (integrator state, held torques, latch count), so that a step
+  /// integrated ahead of its grant can be taken back. restore() restarts the integrator from
+  /// the copy: an error-controlled integrator loses its step-size history there. Valid until
+  /// the multibody is rebuilt (attach_target()).
+  struct Checkpoint;
+  std::shared_ptr<const Checkpoint> checkpoint() const;
+  void restore(const Checkpoint& checkpoint);
+
   // ---- The target and the rigid connection (Chapter 5). ----
   bool has_target() const;
   bool target_attached() const;

@@ -5,8 +5,6 @@
 
 #include <algorithm>
 #include <chrono>
-#include <cstdlib>
-#include <fstream>
 #include <thread>
 
 #include <nlohmann/json.hpp>
@@ -15,11 +13,6 @@
 
 namespace ffsr {
 namespace {
-
-int64_t steady_ns() {
-  return std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now().time_since_epoch())
-      .count();
-}
 
 /// The rigid connection is made at a step boundary, before State{k} is published, when
 /// phase_k arms the latch (`attach_target`) and the end-effector is inside the latch envelope.
@@ -43,13 +36,13 @@ PlantNode::PlantNode(const Scenario& scenario, const PlantNodeOptions& options)
       status_reader_(domain_, wire::Delivery::BestEffort) {
   for (const auto& channel : known_channels())
     last_applied_[channel] = std::vector<double>(static_cast<size_t>(channel_width(scenario.robot, channel)), 0.0);
-  if (const char* path = std::getenv("FFSR_PLANT_TIMING")) timing_path_ = path;
   grant_reader_.on_data([this] { on_grants(); });
   command_reader_.on_data([this] { on_commands(); });
 }
 
 void PlantNode::on_grants() {
   std::lock_guard<std::mutex> lock(mu_);
+  trace_.mark(step_, "grant_in");
   last_activity_s_ = wall_seconds();
   for (auto& g : grant_reader_.take()) {
     if (g.header.run_id != options_.run_id) {
@@ -77,20 +70,20 @@ void PlantNode::on_grants() {
     }
     if (!grant_) grant_received_s_ = wall_seconds();
     if (!grant_ || g.revision > grant_->revision) grant_ = std::move(g);
-    if (!timing_.empty() && !timing_.back().grant) timing_.back().grant = steady_ns();
   }
   try_advance();
 }
 
 void PlantNode::on_commands() {
   std::lock_guard<std::mutex> lock(mu_);
+  trace_.mark(step_, "command_in");
   last_activity_s_ = wall_seconds();
   for (auto& c : command_reader_.take()) {
     auto why = check_header(c.header, options_.run_id, 0, step_);
     if (!why && !scenario_.find_controller(c.header.writer_id)) why = "from a stranger (not a controller of this scenario)";
     if (!why) why = check_command_content(c, scenario_.robot);
     if (!why && commands_.count(c.header.writer_id)) why = "duplicate command for step " + std::to_string(step_);
-    if (!why && c.header.writer_id == options_.drop_command_of && c.header.step == options_.drop_command_step) {
+    if (!why && c.header.writer_id == options_.drop.controller && c.header.step == options_.drop.step) {
       spdlog::warn("plant: dropping the command of {} for step {} (--inject)", c.header.writer_id, step_);
       continue;
     }
@@ -99,18 +92,14 @@ void PlantNode::on_commands() {
       spdlog::debug("plant: command from {} rejected: {}", c.header.writer_id, *why);
       continue;
     }
-    if (!timing_.empty()) {
-      timing_.back().last_command = steady_ns();
-      timing_.back().compute = c.compute_ns;
-    }
     commands_[c.header.writer_id] = std::move(c);
   }
   try_advance();
 }
 
-std::vector<std::string> PlantNode::missing_commands() const {
+std::vector<std::string> PlantNode::missing_commands(const std::vector<wire::ChannelSource>& sources) const {
   std::vector<std::string> missing;
-  for (const auto& source : grant_->sources) {
+  for (const auto& source : sources) {
     if (source.kind != wire::SourceKind::Controller) continue;
     auto it = commands_.find(source.controller);
     // Not arrived yet, or the grant names a controller that does not drive this channel.
@@ -119,10 +108,47 @@ std::vector<std::string> PlantNode::missing_commands() const {
   return missing;
 }
 
+/// Step k is integrated as soon as the commands of the controllers State{k}'s assignment names
+/// are in, while the grant may still be on its way (the orchestrator and the controllers answer
+/// State{k} in parallel). State{k+1} is published only with the grant in hand, and with the
+/// sources it names: the same ones unless a fault was declared meanwhile, and then the step is
+/// taken back and integrated again. Either way the integrator restarts at t_k whenever the
+/// grant's sources differ from the expected ones, so the result does not depend on which of
+/// the grant and the commands came first.
 void PlantNode::try_advance() {
-  if (!grant_ || stop_ || !missing_commands().empty()) return;
+  if (stop_ || step_ < 0) return;
+  if (ahead_ && grant_ && grant_->sources != ahead_->sources) {
+    model_.restore(*ahead_->before);
+    last_applied_ = std::move(ahead_->applied_before);
+    ahead_.reset();
+    trace_.mark(step_, "taken_back");
+    spdlog::info("plant: step {} integrated ahead of its grant taken back: the grant names other sources", step_);
+  }
+  if (!ahead_) {
+    const std::vector<wire::ChannelSource>& sources = grant_ ? grant_->sources : expected_sources_;
+    if (!missing_commands(sources).empty()) return;
+    if (!grant_) {
+      ahead_ = Ahead{sources, model_.checkpoint(), last_applied_};
+    } else if (sources != expected_sources_) {
+      model_.restore(*model_.checkpoint());  // the same restart as after taking a step back
+    }
+    integrate(sources);
+  }
+  if (!grant_) return;
+  phase_ = grant_->next_phase;
+  assignment_ = grant_->next_assignment;
+  applied_revision_ = grant_->revision;
+  grant_.reset();
+  ahead_.reset();
+  commands_.clear();
+  ++step_;  // before publishing: a fast answer must find the plant at the new step
+  apply_phase_flags(scenario_, phase_, step_, model_);
+  publish_state();
+}
+
+void PlantNode::integrate(const std::vector<wire::ChannelSource>& sources) {
   std::map<std::string, std::vector<double>> torques = last_applied_;
-  for (const auto& source : grant_->sources) {
+  for (const auto& source : sources) {
     auto& target = torques[source.channel];
     switch (source.kind) {
       case wire::SourceKind::Controller:
@@ -135,40 +161,25 @@ void PlantNode::try_advance() {
         break;
     }
   }
-  const int64_t integrate_start = steady_ns();
+  trace_.mark(step_, "integrate_begin");
   model_.set_torques(torques["joints"], torques["wheels"]);
   last_applied_ = std::move(torques);
   model_.advance_to(step_time_s(step_ + 1, scenario_.dt_s));
-  phase_ = grant_->next_phase;
-  assignment_ = grant_->next_assignment;
-  grant_.reset();
-  commands_.clear();
-  if (!timing_.empty()) timing_.back().integrated = steady_ns() - integrate_start;
-  ++step_;  // before publishing: a fast answer must find the plant at the new step
-  apply_phase_flags(scenario_, phase_, step_, model_);
-  publish_state();
+  trace_.mark(step_, "integrate_end");
 }
 
 void PlantNode::publish_state() {
+  trace_.mark(step_, "fill_begin");
   wire::StateMsg msg;
   msg.header = wire::Header{options_.run_id, 0, step_, step_time_ns(step_, scenario_.dt_s), kPlantId};
   msg.phase = phase_;
   msg.assignment = assignment_;
-  const int64_t t0 = timing_path_.empty() ? 0 : steady_ns();
+  msg.applied_grant_revision = applied_revision_;
+  expected_sources_ = sources_of(assignment_);
   msg.plant = model_.snapshot();
-  const int64_t t1 = timing_path_.empty() ? 0 : steady_ns();
+  trace_.mark(step_, "write_begin");
   state_writer_.write(msg);
-  if (!timing_path_.empty()) timing_.push_back(StepTiming{step_, t0, t1, steady_ns(), 0, 0, 0, 0});
-}
-
-void PlantNode::write_timing() const {
-  if (timing_path_.empty()) return;
-  std::ofstream out(timing_path_);
-  out << "step,published_ns,snapshot_ns,write_ns,grant_after_ns,last_command_after_ns,its_compute_ns,integrate_ns\n";
-  for (const auto& t : timing_)
-    out << t.step << ',' << t.published << ',' << t.snapshot - t.published << ',' << t.sent - t.snapshot << ','
-        << (t.grant ? t.grant - t.sent : -1) << ',' << (t.last_command ? t.last_command - t.sent : -1) << ',' << t.compute << ','
-        << t.integrated << '\n';
+  trace_.mark(step_, "write_end");
 }
 
 /// The orchestrator sees the commands it received, not those the plant received: a controller
@@ -178,7 +189,7 @@ void PlantNode::write_timing() const {
 void PlantNode::report_if_waiting(double now) {
   if (!grant_ || stop_ || waiting_reported_ == step_ || now - grant_received_s_ < 0.5 * scenario_.runtime.step_timeout_s)
     return;
-  const std::vector<std::string> missing = missing_commands();
+  const std::vector<std::string> missing = missing_commands(grant_->sources);
   if (missing.empty()) return;
   waiting_reported_ = step_;
   const nlohmann::json fields = {{"missing", missing}, {"waited_s", now - grant_received_s_}};
@@ -223,10 +234,7 @@ int PlantNode::run() {
   while (!g_stop_requested) {
     {
       std::lock_guard<std::mutex> lock(mu_);
-      if (stop_) {
-        write_timing();
-        return 0;
-      }
+      if (stop_) return 0;
       announce_if_changed();
       const double now = wall_seconds();
       for (const auto& s : status_reader_.take())

@@ -8,7 +8,9 @@
 #include <optional>
 #include <string>
 
+#include "ffsr/cli.hpp"
 #include "ffsr/protocol.hpp"
+#include "ffsr/trace.hpp"
 #include "ffsr/wire.hpp"
 #include "plant_model.hpp"
 
@@ -20,8 +22,7 @@ struct PlantNodeOptions {
   // Fault injection for tests: the command of this controller for this step is dropped on
   // arrival, as if lost in transit (its writer died between sending to the orchestrator and
   // sending to the plant).
-  std::string drop_command_of;
-  int64_t drop_command_step = -1;
+  DroppedCommand drop;
 };
 
 class PlantNode {
@@ -35,8 +36,10 @@ class PlantNode {
   void on_grants();
   void on_commands();
   void try_advance();  // mu_ held
-  /// The controllers whose command the held grant names and the plant lacks (mu_ held, grant_ set).
-  std::vector<std::string> missing_commands() const;
+  /// The controllers whose command `sources` name and the plant lacks (mu_ held).
+  std::vector<std::string> missing_commands(const std::vector<wire::ChannelSource>& sources) const;
+  /// Integrates step_ with these sources (mu_ held, every command they name present).
+  void integrate(const std::vector<wire::ChannelSource>& sources);
   void publish_state();
   void announce_if_changed();
   void report_if_waiting(double now);  // mu_ held
@@ -44,6 +47,7 @@ class PlantNode {
   const Scenario& scenario_;
   PlantNodeOptions options_;
   std::mutex mu_;
+  StepTrace trace_{"plant"};  // FFSR_TRACE=DIR: where a step's time goes (scripts/benchmark.py)
   PlantModel model_;
   wire::Domain domain_;
   wire::Writer<wire::StateMsg> state_writer_;
@@ -59,6 +63,18 @@ class PlantNode {
   int64_t waiting_reported_ = -1;  // the step whose missing commands were last reported
   std::map<std::string, wire::CommandMsg> commands_;  // for step_, by controller id
   std::map<std::string, std::vector<double>> last_applied_;
+  // The sources State{step_}'s assignment implies. The grant names the same ones unless the
+  // orchestrator has declared a fault since it decided that assignment.
+  std::vector<wire::ChannelSource> expected_sources_;
+  // Step step_ integrated ahead of its grant, with expected_sources_: kept if the grant names
+  // the same sources, else taken back to `before` and integrated again with the grant's.
+  struct Ahead {
+    std::vector<wire::ChannelSource> sources;
+    std::shared_ptr<const PlantModel::Checkpoint> before;
+    std::map<std::string, std::vector<double>> applied_before;
+  };
+  std::optional<Ahead> ahead_;
+  uint32_t applied_revision_ = 0;  // of the grant applied over the last step (State carries it)
   std::string phase_;
   wire::Assignment assignment_;
   bool stop_ = false;
@@ -66,14 +82,6 @@ class PlantNode {
   long rejected_ = 0;
   std::optional<wire::AnnouncementMsg> last_announcement_;
 
-  // Per-step wall-clock trace (steady clock, ns) written at exit when FFSR_PLANT_TIMING names
-  // a file: where the lockstep time goes (scripts/benchmark.py reports it).
-  struct StepTiming {
-    int64_t step = 0, published = 0, snapshot = 0, sent = 0, grant = 0, last_command = 0, compute = 0, integrated = 0;
-  };
-  void write_timing() const;
-  std::string timing_path_;
-  std::vector<StepTiming> timing_;
 };
 
 }  // namespace ffsr

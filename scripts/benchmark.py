@@ -15,6 +15,7 @@ import csv
 import json
 import os
 import re
+import shutil
 import statistics
 import subprocess
 import sys
@@ -47,28 +48,42 @@ def kinetic_energy_sum(state_csv):
     return sum(float(r[i]) for r in rows[2:])
 
 
-TIMING_FIELDS = [  # FFSR_PLANT_TIMING columns, in step order
-    ("snapshot_ns", "the plant fills State{k} (Simbody kinematics, momentum; physics work)"),
-    ("write_ns", "the plant's dds_write of State{k} to its readers"),
-    ("grant_after_ns", "from the end of that write to the orchestrator's grant"),
-    ("last_command_after_ns", "from the end of that write to the last controller command"),
-    ("its_compute_ns", "of which the controller's control law (compute_ns in its Command)"),
-    ("integrate_ns", "the plant integrates step k (physics work)"),
-]
+def step_trace(trace_dir):
+    """Per-step offsets [us] from FFSR_TRACE files: for every step, each (process, mark)'s first
+    occurrence after the plant's write of State{k} and before its write of State{k+1}.
+    Returns {(who, mark): (median, mean)} and durations {name: (median, mean)}."""
+    marks = []
+    for f in os.listdir(trace_dir):
+        who = f[:-len(".csv")]
+        with open(os.path.join(trace_dir, f)) as fh:
+            marks += [(int(r["ns"]), who, r["mark"]) for r in csv.DictReader(fh)]
+    marks.sort()
+    starts = [t for t, who, m in marks if who == "plant" and m == "write_begin"][5:]  # skip warm-up
+    offsets, idx = {}, 0
+    for a, b in zip(starts, starts[1:]):
+        while marks[idx][0] < a:
+            idx += 1
+        seen, j = {}, idx
+        while j < len(marks) and marks[j][0] < b:
+            t, who, m = marks[j]
+            seen.setdefault((who, m), (t - a) / 1e3)
+            j += 1
+        seen[("plant", "next_write_begin")] = (b - a) / 1e3
+        for k, v in seen.items():
+            offsets.setdefault(k, []).append(v)
+    n = len(starts) - 1
+    return {k: (statistics.median(v), statistics.mean(v)) for k, v in offsets.items() if len(v) >= n // 2}
 
 
-def plant_timing(path):
-    """Per-step medians and means [us] of the plant's trace, and the median step period."""
-    with open(path) as f:
-        rows = list(csv.DictReader(f))[5:]  # the first steps include warm-up
-    out = {}
-    for k, _ in TIMING_FIELDS:
-        v = [int(r[k]) / 1e3 for r in rows if int(r[k]) >= 0]
-        out[k] = (statistics.median(v), statistics.mean(v))
-    pub = [int(r["published_ns"]) for r in rows]
-    per = [(b - a) / 1e3 for a, b in zip(pub, pub[1:])]
-    out["period"] = (statistics.median(per), statistics.mean(per))
-    return out
+def ddsperf_one_way_us(size, seconds, env, ping_cpu, pong_cpu):
+    """Median one-way latency with ping and pong pinned to the given CPUs."""
+    pong = subprocess.Popen(["taskset", "-c", str(pong_cpu), "ddsperf", "-D", str(seconds + 2), "pong"], env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    time.sleep(0.3)
+    out = sh(["taskset", "-c", str(ping_cpu), "ddsperf", "-D", str(seconds), "ping", "size", str(size)], env=env).stdout
+    pong.wait()
+    halves = [float(m) for m in re.findall(r"size \d+ mean [\d.]+us min [\d.]+us 50% ([\d.]+)us", out)]
+    return statistics.median(halves[1:]) if len(halves) >= 2 else float("nan")
 
 
 def main():
@@ -83,22 +98,24 @@ def main():
     work = os.path.join(ROOT, "results", "benchmark")
     os.makedirs(work, exist_ok=True)
 
-    multi, alone, rt_small, rt_state, traces, inproc = [], [], [], [], [], []
+    multi, alone, alone_parts, rt_small, rt_state, traces, inproc = [], [], [], [], [], [], []
     for rep in range(a.reps):
         out = os.path.join(work, "run%d" % rep)
-        trace = os.path.join(work, "plant_timing%d.csv" % rep)
-        r = sh([os.path.join(a.bin, "ffsr"), "run", a.scenario, "--out", out, "--quiet"],
-               env=dict(env, FFSR_PLANT_TIMING=trace))
-        traces.append(plant_timing(trace))
+        trace = os.path.join(work, "trace%d" % rep)
+        shutil.rmtree(trace, ignore_errors=True)
+        os.makedirs(trace)
+        r = sh([os.path.join(a.bin, "ffsr"), "run", a.scenario, "--out", out, "--quiet"], env=dict(env, FFSR_TRACE=trace))
         s = json.load(open(os.path.join(out, "summary.json")))
         if s["end_reason"] != "completed":
             sys.exit("benchmark run did not complete:\n" + r.stdout)
+        traces.append(step_trace(trace))
         multi.append(s["steps"] / s["wall_time_s"])
         r = sh([os.path.join(a.bin, "ffsr-plant"), "--scenario", a.scenario, "--replay", os.path.join(out, "state.csv")])
         b = json.loads(r.stdout.strip().splitlines()[-1])
         if b["steps"] != s["steps"] or abs(b["checksum"] - kinetic_energy_sum(os.path.join(out, "state.csv"))) != 0:
             sys.exit("the replayed plant does not reproduce the run bit for bit: %s" % r.stdout)
         alone.append(b["steps_per_s"])
+        alone_parts.append((b["integrate_us_per_step"], b["snapshot_us_per_step"]))
         ip = os.path.join(work, "in_process%d" % rep)
         sh([os.path.join(a.bin, "ffsr"), "run", a.scenario, "--out", ip, "--quiet", "--in-process"], env=env)
         si = json.load(open(os.path.join(ip, "summary.json")))
@@ -109,35 +126,87 @@ def main():
         rt_state.append(ddsperf_round_trip_us(1024, 4, env))
         print("rep %d: multi-process %.0f steps/s, plant alone %.0f steps/s, ddsperf RT %.1f us (12 B) %.1f us (1 KiB)"
               % (rep, multi[-1], alone[-1], rt_small[-1], rt_state[-1]), flush=True)
+    cpus = os.cpu_count()
+    same_cpu = ddsperf_one_way_us(1024, 4, env, 0, 0)
+    cross_cpu = ddsperf_one_way_us(1024, 4, env, 0, 1) if cpus > 1 else float("nan")
 
     m, pa = statistics.median(multi), statistics.median(alone)
     rts, rtl = statistics.median(rt_small), statistics.median(rt_state)
     overhead_us = 1e6 / m - 1e6 / pa
     per_rep = [1e6 / x - 1e6 / y for x, y in zip(multi, alone)]
     uname = sh(["uname", "-srm"]).stdout.strip()
-    med = lambda k, i: statistics.median(t[k][i] for t in traces)
-    breakdown = "\n".join("| %s | %.1f | %.1f |" % (what, med(k, 0), med(k, 1)) for k, what in TIMING_FIELDS)
-    cpus = os.cpu_count()
-    w = med("write_ns", 0)
-    verdict = "" if overhead_us <= 3 * rts else f"""
-**Why the target is not met here.** The plant's write of one State to its two readers alone
-takes {w:.0f} us (median), {w / rts:.1f} round trips: a reliable sample goes out as one unicast
-datagram per matched reader (the shipped configuration has no multicast), so each send with
-the wake-up of its reader costs about {w / 2:.0f} us here, {w / 2 / rts:.1f} of a whole ping-pong. The critical path of a
-step holds four such sends (State to the controller and the orchestrator, the command to the
-plant and the orchestrator) against the ping-pong's two, plus the control law and both
-processes' (de)serialisation, before any contention for the {cpus} cores. What would cut it:
-multicast on loopback (one send for both State readers), the orchestrator reading the applied
-commands from the next State instead of the Command topic (one send per command), or a shared
-memory transport.
-"""
+    processes = 1 + len(s["participants"])  # the orchestrator and everyone who announced
+    controllers = sorted(k for k, v in s["participants"].items() if v["role"] == "controller")
+
+    def at(who, mark, i=0):  # median over repetitions of each run's median (i=0) or mean (i=1)
+        v = [t[(who, mark)][i] for t in traces if (who, mark) in t]
+        return statistics.median(v) if v else float("nan")
+
+    def span(who, m0, m1, i=0):
+        return at(who, m1, i) - at(who, m0, i)
+
+    rows = [("the plant writes State{k} (dds_write to every reader)", lambda i: at("plant", "write_end", i), "")]
+    for c in controllers:
+        w = "controller_" + c
+        rows += [(f"controller {c} has State{{k}} (its listener runs)", lambda i, w=w: at(w, "state_in", i), ""),
+                 (f"controller {c}'s control law", None, lambda i, w=w: span(w, "compute_begin", "compute_end", i)),
+                 (f"controller {c} has written Command{{k}}", lambda i, w=w: at(w, "write_end", i), "")]
+    rows += [("the orchestrator has State{k}", lambda i: at("orchestrator", "state_in", i), ""),
+             ("the orchestrator has written the grant", lambda i: at("orchestrator", "grant_write_end", i), ""),
+             ("the plant has the grant", lambda i: at("plant", "grant_in", i), ""),
+             ("the plant has a command", lambda i: at("plant", "command_in", i), ""),
+             ("the plant starts integrating step k", lambda i: at("plant", "integrate_begin", i), ""),
+             ("it integrates (physics)", None, lambda i: span("plant", "integrate_begin", "integrate_end", i)),
+             ("it fills State{k+1} (Simbody kinematics, momentum; physics)", None,
+              lambda i: span("plant", "fill_begin", "next_write_begin", i)),
+             ("step period: the plant writes State{k+1}", lambda i: at("plant", "next_write_begin", i), "")]
+    table = []
+    for what, offset, duration in rows:
+        if offset:
+            table.append("| %s | %.1f | %.1f | |" % (what, offset(0), offset(1)))
+        else:
+            table.append("| %s | | | %.1f |" % (what, duration(0)))
+    table = "\n".join(table)
+
+    replay_integrate = statistics.median(x[0] for x in alone_parts)
+    replay_fill = statistics.median(x[1] for x in alone_parts)
+    run_integrate = span("plant", "integrate_begin", "integrate_end")
+    run_fill = span("plant", "fill_begin", "next_write_begin")
+    to_integrate = at("plant", "integrate_begin")
+    laws = sum(span("controller_" + c, "compute_begin", "compute_end") for c in controllers)
+    slowdown = run_integrate + run_fill - replay_integrate - replay_fill
+    met = overhead_us <= 3 * rts
+    grant_slack = to_integrate + run_integrate - at("plant", "grant_in")
+    grant_sentence = (f"""The
+grant is off it: it reaches the plant {grant_slack:.0f} us before the integration ends (medians), and the
+plant integrates step k as soon as the commands are in, needing the grant only to publish
+State{{k+1}}.""" if grant_slack > 0 else f"""The
+grant reaches the plant {-grant_slack:.0f} us after the integration ends (medians), so it still adds that
+much.""")
+    verdict = f"""
+**Why the target is {'met' if met else 'not met'} here.** A step's critical path is now the plant's
+write of State{{k}}, the controller's answer and the command's way back: the plant starts
+integrating {to_integrate:.0f} us after it starts writing (median), of which {laws:.0f} us are control
+law; the rest, {to_integrate - laws:.0f} us, is middleware, {(to_integrate - laws) / rts:.1f} round trips (b). {grant_sentence}
+The two parts of the overhead:
+- **the two hops cost more than a ping-pong's.** On this machine a one-way hop between two
+  processes on the same core takes {same_cpu:.1f} us (1 KiB, `ddsperf` pinned to one core) and
+  between two cores {cross_cpu:.1f} us; (b) is a mix of the two. The plant's State goes to
+  {len(controllers) + 1} readers and each controller's Command to 2 (plant and orchestrator), one
+  unicast datagram each (the shipped configuration has no multicast), and every send that wakes a
+  reader on the other core pays the cross-core wake-up.
+- **the physics runs slower in the lockstep run**: integrating and filling a State take
+  {run_integrate:.0f} + {run_fill:.0f} us per step there against {replay_integrate:.0f} + {replay_fill:.0f} us
+  in (a), {slowdown:.0f} us more, with the other processes and the kernel's network path sharing the
+  {cpus} cores and their caches. (a) runs with the rest of the machine idle.
+""" if not met else ""
     text = f"""# Performance: lockstep overhead
 
 Measured by `python3 scripts/benchmark.py --reps {a.reps}` (scenario `{os.path.relpath(a.scenario, ROOT)}`,
-{s['steps']} steps of {s['dt_s']} s) on this project's CI machine kind ({cpus} cores, {uname}), all
-three measurements interleaved in the same run so that they share the machine's load. The machine
-is shared and noisy: the figures are medians of {a.reps} repetitions, and only their ratios mean
-much.
+{s['steps']} steps of {s['dt_s']} s, {processes} processes) on this project's CI machine kind ({cpus} cores,
+{uname}), all measurements interleaved in the same run so that they share the machine's load. The
+machine is shared and noisy: the figures are medians of {a.reps} repetitions, and only their ratios
+mean much.
 
 | what | median | all repetitions |
 |---|---|---|
@@ -149,31 +218,28 @@ much.
 
 **Lockstep overhead per step** = 1/(m) − 1/(a) = **{overhead_us:.0f} us** (per repetition:
 {', '.join('%.0f' % x for x in per_rep)} us), that is **{overhead_us / rts:.1f}x** the 12-byte round trip
-and **{overhead_us / rtl:.1f}x** the 1 KiB one. Target: at most 3x. {'Met.' if overhead_us <= 3 * rts else 'Not met: see below.'}
+and **{overhead_us / rtl:.1f}x** the 1 KiB one. Target: at most 3x. {'Met.' if met else 'Not met: see below.'}
 
 The replayed plant reproduces every run's state log bit for bit (checked by the script: the sum of
-the kinetic energy over all steps is identical), so (a) does exactly the physics work of (m) and the
-difference is the middleware and the protocol: per step, State to the controllers and the
-orchestrator, Command and Grant back to the plant (one round trip on the critical path), plus the
-controllers' control laws, the orchestrator's guard evaluation and recording, and the context
-switches of {3 + 2} processes on {cpus} cores.
+the kinetic energy over all steps is identical), so (a) does exactly the physics work of (m), and
+(i) gives the same state log as (m) (checked by its sha256).
 
 ## Where a step's time goes
 
-The plant's own per-step trace (`FFSR_PLANT_TIMING=FILE ffsr run ...`, steady clock, one row per
-step) in the same runs; medians over the repetitions of each run's median and mean, in us:
+Every process's per-step trace (`FFSR_TRACE=DIR ffsr run ...`: each process writes
+`DIR/<id>.csv`, steady clock, which the processes of one host share) in the same runs. Offsets
+from the moment the plant starts writing State{{k}}, first occurrence in each step; medians over the
+repetitions of each run's median and mean, in us:
 
-| part of step k | median | mean |
-|---|---|---|
-{breakdown}
-| step period (State{{k}} to State{{k+1}}) | {med("period", 0):.1f} | {med("period", 1):.1f} |
+| event of step k | offset, median | offset, mean | duration, median |
+|---|---|---|---|
+{table}
 
-The plant waits for both the grant and the commands, which are computed in parallel; the
-longer of the two waits, plus the write, is the middleware's share of a step. A reliable
-ping-pong between two idle processes is (b); a step needs one such round trip from the
-plant to the slower of its two answerers, with a third process (the other answerer)
-competing for the same {cpus} cores, and the means carry the tail of every wake-up that lands
-on a busy core.
+The plant integrates step k once it holds every command the assignment of State{{k}} names, and
+publishes State{{k+1}} once it also holds the grant. A grant naming other sources (a fault declared
+meanwhile) takes the step back and integrates it again (`PlantModel::checkpoint`/`restore`);
+either way the integrator restarts at t_k whenever the grant's sources differ from the
+expected ones, so the state log does not depend on which came first.
 {verdict}"""
     with open(a.out, "w") as f:
         f.write(text)

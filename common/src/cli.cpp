@@ -79,4 +79,11 @@ std::string hostname() {
   return buf;
 }
 
+DroppedCommand parse_drop_command(const std::string& inject) {
+  const auto colon = inject.find(':'), at = inject.find('@');
+  if (inject.rfind("drop-command:", 0) != 0 || at == std::string::npos || at < colon || at + 1 == inject.size())
+    throw std::runtime_error("--inject: expected drop-command:CONTROLLER@STEP, got " + inject);
+  return DroppedCommand{inject.substr(colon + 1, at - colon - 1), std::stol(inject.substr(at + 1))};
+}
+
 }  // namespace ffsr

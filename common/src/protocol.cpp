@@ -82,4 +82,16 @@ bool valid_run_id(const std::string& run_id) {
   return std::all_of(run_id.begin(), run_id.end(), [](char c) { return std::isalnum(static_cast<unsigned char>(c)) || c == '_'; });
 }
 
+wire::ChannelSource channel_source(const std::string& channel, const std::string& who) {
+  if (who == kHoldSource) return {channel, wire::SourceKind::Hold, ""};
+  if (who == kZeroSource) return {channel, wire::SourceKind::Zero, ""};
+  return {channel, wire::SourceKind::Controller, who};
+}
+
+std::vector<wire::ChannelSource> sources_of(const wire::Assignment& assignment) {
+  std::vector<wire::ChannelSource> sources;
+  for (const auto& ca : assignment) sources.push_back(channel_source(ca.channel, ca.active));
+  return sources;
+}
+
 }  // namespace ffsr

@@ -121,6 +121,7 @@ template <> struct Traits<StateMsg> {
     c.header = to_c(m.header);
     c.phase = cstr(m.phase);
     c.assignment = to_c(sc, m.assignment);
+    c.applied_grant_revision = m.applied_grant_revision;
     copy_to(c.base_quaternion, p.base_quaternion);
     copy_to(c.base_position, p.base_position_m);
     copy_to(c.base_angular_velocity, p.base_angular_velocity_rad_s);
@@ -166,6 +167,7 @@ template <> struct Traits<StateMsg> {
     m.header = from_c(c.header);
     m.phase = str(c.phase);
     m.assignment = from_c(c.assignment);
+    m.applied_grant_revision = c.applied_grant_revision;
     copy_from(p.base_quaternion, c.base_quaternion);
     copy_from(p.base_position_m, c.base_position);
     copy_from(p.base_angular_velocity_rad_s, c.base_angular_velocity);

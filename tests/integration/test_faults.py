@@ -131,17 +131,20 @@ h.check(h.state_rows(out_dir) >= 800, "orchestrator killed: state.csv keeps the 
 left = subprocess.run(["pgrep", "-f", "--", "--run-id " + rid], stdout=subprocess.PIPE, text=True).stdout.split()
 h.check(not left, "orchestrator killed: no process of the run is left (%s)" % left)
 
-def run_processes(name, path, plant_extra=(), joint_extra=()):
+def run_processes(name, path, plant_extra=(), joint_extra=(), orchestrator_extra=()):
     """Starts every process of `path` by hand (so that each can get its own flags); returns
-    (orchestrator exit code, its output, the results folder)."""
+    (orchestrator exit code, its output, the results folder). The plant's output goes to
+    <results folder>.plant.log."""
     rid = h.run_id(name)
     out_dir = os.path.join(d, name)
-    procs = [subprocess.Popen([os.path.join(h.BIN, "ffsr-orchestrator"), "--scenario", path, "--run-id", rid, "--out", out_dir],
-                              env=h.ENV, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)]
+    procs = [subprocess.Popen([os.path.join(h.BIN, "ffsr-orchestrator"), "--scenario", path, "--run-id", rid, "--out", out_dir]
+                              + list(orchestrator_extra), env=h.ENV, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)]
+    plant_log = open(out_dir + ".plant.log", "w")
     for exe, extra in (("ffsr-plant", list(plant_extra)), ("ffsr-controller", ["--id", "attitude_pd"]),
                        ("ffsr-controller", ["--id", "joint_pd"] + list(joint_extra)), ("ffsr-controller", ["--id", "joint_pd_b"])):
+        log = plant_log if exe == "ffsr-plant" else subprocess.DEVNULL
         procs.append(subprocess.Popen([os.path.join(h.BIN, exe), "--scenario", path, "--run-id", rid] + extra,
-                                      env=h.ENV, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+                                      env=h.ENV, stdout=log, stderr=subprocess.STDOUT if log != subprocess.DEVNULL else log))
     code = procs[0].wait(timeout=120)
     for p in procs[1:]:
         try:
@@ -171,6 +174,29 @@ h.check(code == 0 and s and s["end_reason"] == "completed" and s["faults"] and s
         and all(r["joint_torque_1"] == rows[300]["joint_torque_1"] for r in rows[301:]),
         "lost command, hold: the run completes and holds the joints from step 300", out[-2000:])
 
+# The mirror case: the command reaches the plant but not the orchestrator. The plant applies it
+# (it holds it and the grant), the orchestrator declares joint_pd timed out at step 300 once the
+# step timeout has passed, and the hold starts at the step whose grant first names it. By then
+# the plant has usually integrated that step ahead with joint_pd's command, so it takes the step
+# back and integrates it again with the held torque.
+code, out, out_dir = run_processes("lost_at_orchestrator", scenario_with("lost_at_orchestrator", joints="hold"),
+                                   orchestrator_extra=["--inject", "drop-command:joint_pd@300"])
+s = h.read_summary(out_dir)
+f = s["faults"][0] if s and s["faults"] else {}
+h.check(code == 0 and s and s["end_reason"] == "completed" and f.get("participant") == "joint_pd" and f.get("step") == 300
+        and f.get("kind") == "timeout" and f.get("policy") == "hold",
+        "lost at the orchestrator, hold: joint_pd times out at step 300 and the run completes (%s)" % f, out[-2000:])
+names, rows = h.read_state(out_dir)
+held = [a for a in s["assignments"] if a["channel"] == "joints" and a["controller"] == "$hold"] if s else []
+first = held[0]["first_step"] if held else None
+# Row k of state.csv carries the torque applied over step k-1: row `first` has joint_pd's last
+# command, and every later row the same torque, held.
+h.check(first is not None and first > 300 and rows[first]["joint_torque_1"] != rows[first - 1]["joint_torque_1"]
+        and all(r["joint_torque_1"] == rows[first]["joint_torque_1"] for r in rows[first + 1:]),
+        "lost at the orchestrator: the joints hold joint_pd's last applied torque from step %s on" % first)
+plant_log = open(out_dir + ".plant.log").read()
+print("  info: the plant took %d step(s) back" % plant_log.count("taken back"))
+
 # A misbehaving controller: non-finite torques are never applied; the sender is named.
 code, out, out_dir = run_processes("nan", scenario_with("nan", joints="hold"), joint_extra=["--inject", "nan@300"])
 s = h.read_summary(out_dir)
@@ -184,4 +210,12 @@ h.check(all(r["joint_torque_1"] == rows[300]["joint_torque_1"] for r in rows[301
 rejected = [e for e in h.read_events(out_dir) if e["kind"] == "rejected"]
 h.check(s["rejected_samples"] >= 1 and any("not finite" in e["reason"] for e in rejected),
         "NaN: the sample is rejected, counted (%d) and logged" % s["rejected_samples"])
+# Under the fault the grant names another source (hold) than the assignment the plant published
+# (joint_pd); the plant restarts its integrator at that step whether it had integrated ahead or
+# not, and whether the NaN reached the orchestrator before State{300} or after it. So a second
+# run gives the same state log.
+code2, out2, out_dir2 = run_processes("nan_again", scenario_with("nan_again", joints="hold"), joint_extra=["--inject", "nan@300"])
+s2 = h.read_summary(out_dir2)
+h.check(code2 == 0 and s2 and s2["state_log_sha256"] == s["state_log_sha256"],
+        "NaN under hold: two runs give the same state log (%s, %s)" % (s["state_log_sha256"][:12], s2 and s2["state_log_sha256"][:12]), out2[-2000:])
 h.done()

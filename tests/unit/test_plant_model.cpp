@@ -385,18 +385,23 @@ TEST(PlantModel, TorqueAndSpeedLimits) {
 }
 
 // 5. Determinism: two separate models, same torques, bit-identical snapshots.
+/// Steps `a` and `b` over steps first..last, each with its own seeded torque sequence.
+static void step_both(PlantModel& a, RandomTorques& ra, PlantModel& b, RandomTorques& rb, int first, int last) {
+  std::vector<double> tj(3), tw(3);
+  for (int k = first; k <= last; ++k) {
+    ra.next(tj, tw);
+    a.set_torques(tj, tw);
+    a.advance_to(k * kDt);
+    rb.next(tj, tw);
+    b.set_torques(tj, tw);
+    b.advance_to(k * kDt);
+  }
+}
+
 TEST(PlantModel, DeterministicBitIdentical) {
   PlantModel a(table41_scenario()), b(table41_scenario());
   RandomTorques ra(99u), rb(99u);
-  std::vector<double> tj(3), tw(3);
-  for (int k = 1; k <= 200; ++k) {
-    ra.next(tj, tw);
-    a.set_torques(tj, tw);
-    rb.next(tj, tw);
-    b.set_torques(tj, tw);
-    a.advance_to(k * kDt);
-    b.advance_to(k * kDt);
-  }
+  step_both(a, ra, b, rb, 1, 200);
   EXPECT_EQ(a.time_s(), b.time_s());
   expect_bit_identical(a.snapshot(), b.snapshot());
   // For comparing separate runs (processes, builds): a hash of the final state's bits.
@@ -416,6 +421,26 @@ TEST(PlantModel, DeterministicBitIdentical) {
   std::printf("  final-state hash after 200 steps: %016llx\n", static_cast<unsigned long long>(h));
   // And the run went somewhere.
   EXPECT_GT(std::abs(a.snapshot().joint_angles_rad[0] - table41_scenario().initial.joint_angles_rad[0]), 1e-3);
+}
+
+// 5b. A step integrated and taken back leaves nothing behind: restoring a checkpoint and
+// integrating other torques gives bit for bit what restarting there without the detour
+// gives, and the held torques (the snapshot's applied torques) come back too.
+TEST(PlantModel, CheckpointRestoreLeavesNoTrace) {
+  PlantModel a(table41_scenario()), b(table41_scenario());
+  RandomTorques ra(7u), rb(7u);
+  step_both(a, ra, b, rb, 1, 50);
+  const PlantSnapshot before = a.snapshot();
+  auto ca = a.checkpoint();
+  a.set_torques({9, -9, 9}, {1, -1, 1});  // the detour
+  a.advance_to(51 * kDt);
+  ASSERT_NE(a.snapshot().joint_rates_rad_s, before.joint_rates_rad_s);
+  a.restore(*ca);
+  EXPECT_EQ(a.time_s(), 50 * kDt);
+  expect_bit_identical(a.snapshot(), before);
+  b.restore(*b.checkpoint());  // the same integrator restart, without the detour
+  step_both(a, ra, b, rb, 51, 100);
+  expect_bit_identical(a.snapshot(), b.snapshot());
 }
 
 // 6a. accelerations(): a pure x-wheel torque at rest, arm straight. Total momentum rate

@@ -32,4 +32,12 @@ void install_stop_handlers();
 double wall_seconds();
 std::string hostname();
 
+/// Fault injection for tests, `--inject drop-command:CONTROLLER@STEP`: the receiver drops that
+/// command on arrival, as if lost in transit. Throws std::runtime_error naming the format.
+struct DroppedCommand {
+  std::string controller;
+  int64_t step = -1;
+};
+DroppedCommand parse_drop_command(const std::string& inject);
+
 }  // namespace ffsr

@@ -47,6 +47,13 @@ bool takes_part(const wire::Assignment& assignment, const std::string& id);
 /// True if `id` is the active controller of some channel of `assignment`.
 bool is_active(const wire::Assignment& assignment, const std::string& id);
 
+/// What drives `channel` when `who` is named as its source: a controller, or the `hold` /
+/// `zero` pseudo-controller.
+wire::ChannelSource channel_source(const std::string& channel, const std::string& who);
+
+/// The sources an assignment names: each channel's active entry, in the assignment's order.
+std::vector<wire::ChannelSource> sources_of(const wire::Assignment& assignment);
+
 /// A run id usable in a DDS partition name: [A-Za-z0-9_]+.
 bool valid_run_id(const std::string& run_id);
 

@@ -36,6 +36,7 @@ struct StateMsg {
   Header header;
   std::string phase;
   Assignment assignment;
+  uint32_t applied_grant_revision = 0;  // of Grant{k-1}, the one the plant applied over step k-1
   PlantSnapshot plant;
 };
 
@@ -56,6 +57,8 @@ struct ChannelSource {
   std::string channel;
   SourceKind kind = SourceKind::Controller;
   std::string controller;
+  bool operator==(const ChannelSource& o) const { return channel == o.channel && kind == o.kind && controller == o.controller; }
+  bool operator!=(const ChannelSource& o) const { return !(*this == o); }
 };
 
 struct GrantMsg {
