@@ -16,7 +16,6 @@
 #include <fstream>
 #include <iostream>
 #include <map>
-#include <set>
 #include <nlohmann/json.hpp>
 #include <thread>
 
@@ -183,44 +182,26 @@ int cmd_run(const Args& args) {
     return print_summary(out, run_in_process(scenario, scenario_path, run_id, out, !args.has("no-mcap"), quiet), "in-process run failed");
   }
   const std::string bin = self_dir();
-  wire::Domain domain(scenario.runtime.domain_id, run_id, "launcher_" + std::to_string(getpid()));
-  wire::Reader<wire::RunStatusMsg> status(domain, wire::Delivery::BestEffort);
-  wire::Reader<wire::AnnouncementMsg> announcements(domain);
-  std::set<std::string> announced;
   std::vector<Child> children;
-  // Start order is a matter of speed only (the start barrier makes any order work). A writer
-  // sends a sample to its matched readers one datagram at a time, in the order of their
-  // ports, and a participant's port comes from its index, handed out in creation order. So
-  // the plant starts first, then each controller once the one before has announced itself,
-  // and the orchestrator last: State then reaches the controllers before the orchestrator,
-  // and a Command reaches the plant first, which is the step's critical path.
-  auto start = [&](const std::string& name, const std::string& exe, std::vector<std::string> a, bool wait) {
+  auto start = [&](const std::string& name, const std::string& exe, std::vector<std::string> a) {
     if (debug) a.push_back("--debug");
     children.push_back(Child{name, spawn(bin + "/" + exe, a, out + "/logs/" + name + ".log"), true, 0});
-    const double until = wall_seconds() + 5.0;
-    // A stop request during the start lets the rest start at once: the orchestrator then
-    // writes a summary that says `stopped`.
-    while (wait && !g_stop_requested && !announced.count(name) && wall_seconds() < until && children.back().running) {
-      for (const auto& ann : announcements.take())
-        if (ann.run_id == run_id) announced.insert(ann.participant_id);
-      reap(children);
-      std::this_thread::sleep_for(std::chrono::milliseconds(1));
-    }
   };
-  install_stop_handlers();
-  start(kPlantId, "ffsr-plant", {"--scenario", scenario_path, "--run-id", run_id}, true);
-  for (const auto& c : scenario.controllers)
-    start(c.id, "ffsr-controller", {"--scenario", scenario_path, "--id", c.id, "--run-id", run_id}, true);
   std::vector<std::string> orch_args = {"--scenario", scenario_path, "--run-id", run_id, "--out", out};
   if (args.has("paused")) orch_args.push_back("--paused");
   if (args.has("no-mcap")) orch_args.push_back("--no-mcap");
-  start(kOrchestratorId, "ffsr-orchestrator", orch_args, false);
-  Child& orchestrator = children.back();
+  start("orchestrator", "ffsr-orchestrator", orch_args);
+  start("plant", "ffsr-plant", {"--scenario", scenario_path, "--run-id", run_id});
+  for (const auto& c : scenario.controllers)
+    start(c.id, "ffsr-controller", {"--scenario", scenario_path, "--id", c.id, "--run-id", run_id});
 
+  install_stop_handlers();
   const bool tty = isatty(1);
   if (!quiet)
     std::cout << "ffsr: run " << run_id << " of " << scenario_path << " -> " << out << " (" << children.size()
               << " processes; ffsr ctl ... acts on it)\n" << std::flush;
+  wire::Domain domain(scenario.runtime.domain_id, run_id, "launcher_" + std::to_string(getpid()));
+  wire::Reader<wire::RunStatusMsg> status(domain, wire::Delivery::BestEffort);
   wire::RunStatusMsg last;
   double last_print = 0;
   std::map<std::string, bool> reported;
@@ -231,14 +212,14 @@ int cmd_run(const Args& args) {
     for (const auto& c : children)
       if (!c.running && !reported[c.name]) {
         reported[c.name] = true;
-        if (c.name != kOrchestratorId && last.mode != "ended")
+        if (c.name != "orchestrator" && last.mode != "ended")
           std::cerr << "\nffsr: process " << c.name << " (pid " << c.pid << ") ended: " << describe_exit(c.status) << "\n";
       }
-    if (!orchestrator.running) break;  // the orchestrator has written the summary
+    if (!children[0].running) break;  // the orchestrator has written the summary
     if (g_stop_requested && !stopping) {
       stopping = true;
       std::cerr << "\nffsr: stopping (Ctrl-C): the orchestrator writes the summary\n";
-      kill(orchestrator.pid, SIGTERM);
+      kill(children[0].pid, SIGTERM);
     }
     const double now = wall_seconds();
     if (!quiet && now - last_print > (tty ? 0.2 : 2.0) && !last.mode.empty()) {
@@ -257,8 +238,8 @@ int cmd_run(const Args& args) {
   signal_all(children, SIGKILL, 1.0);
   if (tty && !quiet) std::cout << "\n";
 
-  int code = WIFEXITED(orchestrator.status) ? WEXITSTATUS(orchestrator.status) : 1;
-  return print_summary(out, code, describe_exit(orchestrator.status));
+  int code = WIFEXITED(children[0].status) ? WEXITSTATUS(children[0].status) : 1;
+  return print_summary(out, code, describe_exit(children[0].status));
 }
 
 std::string current_run(const Args& args) {
