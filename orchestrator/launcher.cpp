@@ -1,8 +1,10 @@
 // ffsr: the launcher and control tool.
-//   ffsr run SCENARIO [--out DIR] [--run-id ID] [--paused] [--debug] [--quiet] [--no-mcap] [--in-process]
+//   ffsr run SCENARIO [--out DIR] [--run-id ID] [--paused] [--debug] [--quiet] [--no-mcap] [--in-process] [--pin-cpus]
 //   ffsr ctl pause|resume|step N|run-to T|stop|status|assign CH ID [--at-step K]|shadow CH ID|unshadow CH ID [--run ID]
 //   ffsr validate SCENARIO
 #include <fcntl.h>
+#include <sched.h>
+#include <sys/resource.h>
 #include <signal.h>
 #include <sys/stat.h>
 #include <sys/wait.h>
@@ -32,7 +34,10 @@ namespace {
 const char* kUsage =
     "usage:\n"
     "  ffsr run SCENARIO [--out DIR] [--run-id ID] [--paused] [--debug] [--quiet] [--no-mcap] [--in-process]\n"
+    "           [--pin-cpus]\n"
     "      start every process of the scenario (localhost-only DDS), show progress, write DIR\n"
+    "      --pin-cpus: the plant alone on one CPU, the controllers and a low-priority orchestrator\n"
+    "      on the others (faster for one run; not for several runs sharing a machine)\n"
     "  ffsr ctl VERB [ARGS] [--run RUN_ID]   act on a running run:\n"
     "      pause | resume | step N | run-to T_S | stop | status\n"
     "      assign CHANNEL CONTROLLER_ID [--at-step K] | shadow CHANNEL ID | unshadow CHANNEL ID\n"
@@ -72,11 +77,50 @@ struct Child {
   int status = 0;
 };
 
-pid_t spawn(const std::string& exe, const std::vector<std::string>& args, const std::string& log_path) {
+/// Where a process runs: its CPUs (empty: wherever the launcher may) and its nice value.
+struct Placement {
+  std::vector<int> cpus;
+  int nice = 0;
+};
+
+/// --pin-cpus: the plant alone on the first CPU the launcher may use, the controllers spread
+/// over the others, and the orchestrator on the others at nice 19. The plant's physics then
+/// keeps its core (and cache) to itself, and the orchestrator, which the plant needs only by the
+/// end of its integration, never preempts a control law. Measured on 2 cores: see
+/// docs/performance.md.
+std::map<std::string, Placement> pinned_placement(const Scenario& scenario) {
+  cpu_set_t set;
+  CPU_ZERO(&set);
+  std::vector<int> cpus;
+  if (sched_getaffinity(0, sizeof set, &set) == 0)
+    for (int c = 0; c < CPU_SETSIZE; ++c)
+      if (CPU_ISSET(c, &set)) cpus.push_back(c);
+  if (cpus.size() < 2) {
+    std::cerr << "ffsr: --pin-cpus needs 2 CPUs, this process may use " << cpus.size() << "; not pinning\n";
+    return {};
+  }
+  const std::vector<int> rest(cpus.begin() + 1, cpus.end());
+  std::map<std::string, Placement> p;
+  p[kPlantId] = Placement{{cpus[0]}, 0};
+  p[kOrchestratorId] = Placement{rest, 19};
+  for (size_t i = 0; i < scenario.controllers.size(); ++i)
+    p[scenario.controllers[i].id] = Placement{{rest[i % rest.size()]}, 0};
+  return p;
+}
+
+pid_t spawn(const std::string& exe, const std::vector<std::string>& args, const std::string& log_path,
+            const Placement& placement) {
   pid_t pid = fork();
   if (pid < 0) throw std::runtime_error(std::string("fork: ") + std::strerror(errno));
   if (pid == 0) {
     setpgid(0, 0);  // Ctrl-C on the terminal reaches the launcher only; it stops the rest in order
+    if (!placement.cpus.empty()) {  // inherited by every thread the process starts
+      cpu_set_t set;
+      CPU_ZERO(&set);
+      for (int c : placement.cpus) CPU_SET(c, &set);
+      if (sched_setaffinity(0, sizeof set, &set) != 0) std::perror("ffsr: sched_setaffinity");
+    }
+    if (placement.nice != 0 && setpriority(PRIO_PROCESS, 0, placement.nice) != 0) std::perror("ffsr: setpriority");
     int fd = open(log_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
     if (fd >= 0) {
       dup2(fd, 1);
@@ -177,15 +221,20 @@ int cmd_run(const Args& args) {
   }
   const bool debug = args.has("debug"), quiet = args.has("quiet");
   if (args.has("in-process")) {  // one process, no middleware (sweeps)
-    if (args.has("paused") || debug) throw std::runtime_error("--in-process takes neither --paused nor --debug");
+    if (args.has("paused") || debug || args.has("pin-cpus"))
+      throw std::runtime_error("--in-process takes none of --paused, --debug, --pin-cpus");
     if (!quiet) std::cout << "ffsr: run " << run_id << " of " << scenario_path << " in one process -> " << out << "\n";
     return print_summary(out, run_in_process(scenario, scenario_path, run_id, out, !args.has("no-mcap"), quiet), "in-process run failed");
   }
   const std::string bin = self_dir();
+  const std::map<std::string, Placement> placement = args.has("pin-cpus") ? pinned_placement(scenario) : std::map<std::string, Placement>{};
   std::vector<Child> children;
   auto start = [&](const std::string& name, const std::string& exe, std::vector<std::string> a) {
     if (debug) a.push_back("--debug");
-    children.push_back(Child{name, spawn(bin + "/" + exe, a, out + "/logs/" + name + ".log"), true, 0});
+    auto where = placement.find(name);
+    children.push_back(Child{name, spawn(bin + "/" + exe, a, out + "/logs/" + name + ".log",
+                                         where != placement.end() ? where->second : Placement{}),
+                             true, 0});
   };
   std::vector<std::string> orch_args = {"--scenario", scenario_path, "--run-id", run_id, "--out", out};
   if (args.has("paused")) orch_args.push_back("--paused");
@@ -288,7 +337,7 @@ int cmd_ctl(const Args& args) {
 
 int main(int argc, char** argv) {
   try {
-    ffsr::Args args(argc, argv, {"paused", "debug", "quiet", "no-mcap", "in-process", "help"});
+    ffsr::Args args(argc, argv, {"paused", "debug", "quiet", "no-mcap", "in-process", "pin-cpus", "help"});
     const auto& pos = args.positional();
     if (args.has("help") || pos.empty()) {
       std::cout << ffsr::kUsage;

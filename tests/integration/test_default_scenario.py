@@ -1,7 +1,9 @@
 """The README's main job: configs/default.json runs to `completed` as separate processes, with
-a state for every step, in under a minute, conserving momentum (no external force or torque)."""
+a state for every step, in under a minute, conserving momentum (no external force or torque).
+With --pin-cpus each process runs where the launcher put it, and the state log is the same."""
 import math
 import os
+import subprocess
 import time
 
 import harness as h
@@ -21,4 +23,29 @@ dL = max(math.sqrt(sum((r["L_" + a] - rows[0]["L_" + a]) ** 2 for a in "xyz")) f
 dP = max(math.sqrt(sum((r["P_" + a] - rows[0]["P_" + a]) ** 2 for a in "xyz")) for r in rows)
 h.check(dL / scale_L < 1e-8 and dP / scale_P < 1e-8,
         "momentum conserved: angular %.1e, linear %.1e (relative to the largest body momentum)" % (dL / scale_L, dP / scale_P))
+
+# --pin-cpus: the plant alone on the first CPU, the controller and the orchestrator (nice 19) on
+# the rest; the physics does not move.
+out_p = os.path.join(d, "pinned")
+p, rid = h.start_run(os.path.join(h.ROOT, "configs", "default.json"), out_p, "--paused", "--pin-cpus", tag="pin")
+h.wait_until_paused(rid)
+cpus = sorted(os.sched_getaffinity(0))
+placed = {}
+for who in ("plant", "avsc"):
+    placed[who] = sorted(os.sched_getaffinity(h.pid_of(out_p, who)))
+orch = [int(x) for x in subprocess.run(["pgrep", "-f", "--", "ffsr-orchestrator .*--run-id " + rid], stdout=subprocess.PIPE,
+                                       text=True).stdout.split()]
+placed["orchestrator"] = sorted(os.sched_getaffinity(orch[0])) if orch else None
+orch_nice = os.getpriority(os.PRIO_PROCESS, orch[0]) if orch else None
+h.ffsr("ctl", "resume", "--run", rid)
+stdout, stderr = p.communicate(timeout=120)
+sp = h.read_summary(out_p)
+if len(cpus) >= 2:
+    h.check(placed["plant"] == cpus[:1] and placed["avsc"] == cpus[1:2] and placed["orchestrator"] == cpus[1:] and orch_nice == 19,
+            "--pin-cpus: plant on CPU %s, controller on %s, orchestrator on %s at nice %s" % (placed["plant"], placed["avsc"],
+                                                                                          placed["orchestrator"], orch_nice))
+else:
+    h.check("not pinning" in stderr and placed["plant"] == cpus, "--pin-cpus on one CPU: says so and does not pin", stderr)
+h.check(p.returncode == 0 and sp and sp["state_log_sha256"] == s["state_log_sha256"],
+        "--pin-cpus: completes with the same state log (%s)" % (sp and sp["state_log_sha256"][:12]), stdout + stderr)
 h.done()
