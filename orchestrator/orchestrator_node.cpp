@@ -189,12 +189,15 @@ void OrchestratorNode::handle_state(wire::StateMsg& state) {
     if (r >= granted_sources_.size())
       reject(kPlantId, k, "state says it applied revision " + std::to_string(r) + " of grant " + std::to_string(k - 1) +
                               ", which was never sent");
-    for (const auto& src : granted_sources_[std::min<size_t>(r, granted_sources_.size() - 1)]) {
+    const auto& applied = granted_sources_[std::min<size_t>(r, granted_sources_.size() - 1)];
+    for (const auto& src : applied) {
       const std::string who = src.kind == wire::SourceKind::Controller ? src.controller
                               : src.kind == wire::SourceKind::Hold     ? kHoldSource
                                                                        : kZeroSource;
       extend_span(assignment_log_[src.channel], who, k - 1);
     }
+    auto previous = steps_.find(k - 1);
+    if (previous != steps_.end()) previous->second.applied = applied;
   }
   extend_span(phase_log_, state.phase, k);
 
@@ -333,13 +336,21 @@ void OrchestratorNode::handle_command(wire::CommandMsg& cmd) {
     plant_deadline_s_ = std::max(plant_deadline_s_, wall_seconds() + scenario_.runtime.step_timeout_s);
 }
 
+const char* OrchestratorNode::role_of(const StepCommands& sc, const std::string& id) {
+  if (sc.applied) {
+    for (const auto& src : *sc.applied)
+      if (src.kind == wire::SourceKind::Controller && src.controller == id) return "active";
+  }
+  return is_active(sc.assignment, id) ? "unapplied" : "shadow";
+}
+
 void OrchestratorNode::flush_commands() {
   while (!steps_.empty()) {
     auto it = steps_.begin();
-    if (!step_complete(it->second)) return;
+    if (!step_complete(it->second) || !it->second.applied) return;
     const double t = step_time_s(it->first, scenario_.dt_s);
     for (const auto& [id, cmd] : it->second.received) {
-      const char* role = is_active(it->second.assignment, id) ? "active" : "shadow";
+      const char* role = role_of(it->second, id);
       recorder_.command(cmd, role, t);
       recorder_.diagnostics(cmd, role, t);
     }
@@ -642,11 +653,11 @@ void OrchestratorNode::finish(const std::string& reason, const std::string& deta
   stop.stop = true;
   grant_writer_.write(stop);
   // Commands still held are kept too. A step before the newest State was integrated (the plant
-  // only publishes State{k+1} after applying step k), so its commands keep their roles; the
-  // newest step's never were applied.
+  // only publishes State{k+1} after applying step k), so its commands get the role of what was
+  // applied; the newest step's never were applied.
   for (const auto& [k, sc] : steps_)
     for (const auto& [id, cmd] : sc.received) {
-      const char* role = k >= last_state_step_ ? "unapplied" : is_active(sc.assignment, id) ? "active" : "shadow";
+      const char* role = k >= last_state_step_ ? "unapplied" : role_of(sc, id);
       recorder_.command(cmd, role, step_time_s(k, scenario_.dt_s));
       if (k < last_state_step_) recorder_.diagnostics(cmd, role, step_time_s(k, scenario_.dt_s));
     }

@@ -47,7 +47,13 @@ class OrchestratorNode {
     std::map<std::string, wire::CommandMsg> received;
     std::set<std::string> given_up;  // expected but declared faulty
     double deadline_s = 0;
+    // What the plant applied over this step (from State{k+1}); the step's commands are
+    // recorded once it is known, so that each row's role says what really happened.
+    std::optional<std::vector<wire::ChannelSource>> applied;
   };
+  /// active (applied), unapplied (assigned active, but a fault policy's substitute was
+  /// applied, or the step never completed) or shadow.
+  static const char* role_of(const StepCommands& sc, const std::string& id);
 
   void on_states();
   void on_commands();
