@@ -18,11 +18,17 @@ namespace {
 const char* kUsage =
     "usage: ffsr-plant --scenario FILE --run-id ID [--debug] [--inject drop-command:CONTROLLER@STEP]\n"
     "       ffsr-plant --scenario FILE --standalone-steps N   (Simbody alone, no middleware: prints steps/s)\n"
-    "       ffsr-plant --scenario FILE --replay STATE_CSV      (the same, replaying a run's applied torques)\n";
+    "       ffsr-plant --scenario FILE --replay STATE_CSV      (the same, replaying a run's applied torques and phases)\n";
 
 // The plant stepping alone, with no middleware: the benchmark's baseline. With a recorded
-// state.csv it replays the torques that run applied, so it does the same physics work.
-std::vector<std::vector<double>> replay_torques(const std::string& path, size_t n, size_t m) {
+// state.csv it replays the torques that run applied and its phases (which arm the Chapter 5
+// latch), so it does the same physics work and reaches the same states.
+struct Recorded {
+  std::vector<std::vector<double>> torques;  // [k]: applied over step k
+  std::vector<std::string> phases;           // [k]: phase of step k (empty: no phase column)
+};
+
+Recorded replay_torques(const std::string& path, size_t n, size_t m) {
   std::ifstream in(path);
   if (!in) throw std::runtime_error("cannot read " + path);
   std::string line;
@@ -38,32 +44,42 @@ std::vector<std::vector<double>> replay_torques(const std::string& path, size_t 
   for (size_t i = 1; i <= m; ++i) columns.push_back(std::find(names.begin(), names.end(), "wheel_torque_" + std::to_string(i)) - names.begin());
   for (size_t c : columns)
     if (c >= names.size()) throw std::runtime_error(path + ": no torque columns for this robot");
-  std::vector<std::vector<double>> rows;
+  const size_t phase_column = std::find(names.begin(), names.end(), "phase") - names.begin();
+  Recorded rec;
   bool first = true;
   while (std::getline(in, line)) {
     std::vector<std::string> cells;
     std::stringstream ss(line);
     std::string cell;
     while (std::getline(ss, cell, ',')) cells.push_back(cell);
+    if (phase_column < names.size()) rec.phases.push_back(cells.at(phase_column));
     if (first) {  // row k carries the torques applied over step k-1: skip the initial state
       first = false;
       continue;
     }
     std::vector<double> r;
     for (size_t c : columns) r.push_back(std::stod(cells.at(c)));
-    rows.push_back(r);
+    rec.torques.push_back(r);
   }
-  return rows;
+  return rec;
 }
 
 int run_standalone(const ffsr::Scenario& scenario, long steps, const std::string& replay) {
   ffsr::PlantModel model(scenario);
   const size_t n = scenario.robot.links.size(), m = scenario.robot.wheels.size();
   std::vector<std::vector<double>> recorded;
+  std::vector<std::string> phases;
   if (!replay.empty()) {
-    recorded = replay_torques(replay, n, m);
+    Recorded rec = replay_torques(replay, n, m);
+    recorded = std::move(rec.torques);
+    phases = std::move(rec.phases);
     steps = static_cast<long>(recorded.size());
   }
+  // The latch at each step boundary, as the plant server runs it (before State{k}).
+  auto latch = [&](long k) {
+    if (static_cast<size_t>(k) < phases.size()) model.step_latch(scenario, phases[static_cast<size_t>(k)], k);
+  };
+  latch(0);
   std::vector<double> joints(n), wheels(m);
   double snapshot_checksum = 0, integrate_s = 0, snapshot_s = 0;
   const double t0 = ffsr::wall_seconds();
@@ -78,6 +94,7 @@ int run_standalone(const ffsr::Scenario& scenario, long steps, const std::string
     const double a0 = ffsr::wall_seconds();
     model.set_torques(joints, wheels);
     model.advance_to(ffsr::step_time_s(k + 1, scenario.dt_s));
+    latch(k + 1);
     const double a1 = ffsr::wall_seconds();
     snapshot_checksum += model.snapshot().kinetic_energy_J;  // the plant publishes one per step
     integrate_s += a1 - a0;

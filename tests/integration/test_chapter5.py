@@ -12,6 +12,7 @@ import json
 import math
 import os
 import signal
+import subprocess
 import time
 
 import harness as h
@@ -79,6 +80,17 @@ out1, s1 = run("ex1", cfg("ch5_ex1_capture.json"))
 out1b, s1b = run("ex1_again", cfg("ch5_ex1_capture.json"))
 h.check(s1["state_log_sha256"] == s1b["state_log_sha256"],
         "Example 1 twice gives the same state log, weld included (%s)" % s1["state_log_sha256"][:16])
+# The plant alone, replaying the run's applied torques and phases (the latch included), reaches
+# the same states: the sum of the kinetic energy over every step is identical to the last bit.
+replayed = subprocess.run([os.path.join(h.BIN, "ffsr-plant"), "--scenario", cfg("ch5_ex1_capture.json"), "--replay",
+                             os.path.join(out1, "state.csv")], stdout=subprocess.PIPE, text=True, timeout=300)
+with open(os.path.join(out1, "state.csv")) as f:
+    lines = list(csv.reader(f))
+ke = [n.split(" {")[0] for n in lines[0]].index("kinetic_energy")
+recorded_ke = sum(float(r[ke]) for r in lines[2:])
+replayed_ke = json.loads(replayed.stdout.strip().splitlines()[-1])["checksum"] if replayed.returncode == 0 else None
+h.check(replayed_ke == recorded_ke, "ffsr-plant --replay reproduces Example 1, weld included (kinetic energy sum %r vs %r)"
+        % (replayed_ke, recorded_ke))
 rows = read_csv(os.path.join(out1, "state.csv"))
 hyb = read_csv(os.path.join(out1, "diagnostics_capture_hybrid.csv"))
 spans = {p["name"]: (p["first_step"], p["last_step"]) for p in s1["phases"]}
