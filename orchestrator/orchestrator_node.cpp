@@ -100,7 +100,8 @@ void OrchestratorNode::on_announcements() {
   for (auto& a : announce_reader_.take()) {
     if (a.run_id != options_.run_id) continue;
     const bool is_new = !announced_.count(a.participant_id);
-    if (is_new || announced_[a.participant_id].ready != a.ready)
+    // After the end the others leave and lose their matches: not part of the run's record.
+    if (mode_ != Mode::Ended && (is_new || announced_[a.participant_id].ready != a.ready))
       log_event("announce", last_state_step_, {{"participant", a.participant_id}, {"role", a.role}, {"ready", a.ready},
                                                {"pid", a.pid}, {"host", a.host}});
     announced_[a.participant_id] = a;
