@@ -101,7 +101,7 @@ def main():
     work = os.path.join(ROOT, "results", "benchmark")
     os.makedirs(work, exist_ok=True)
 
-    multi, pinned, alone, alone_parts, rt_small, rt_state, inproc = [], [], [], [], [], [], []
+    multi, pinned, alone, alone_parts, rt_small, rt_state, inproc, bare_writes = [], [], [], [], [], [], [], []
     traces = {"": [], "--pin-cpus": []}
     for rep in range(a.reps):
         for flag, rates in (("", multi), ("--pin-cpus", pinned)):
@@ -131,6 +131,8 @@ def main():
         if si["state_log_sha256"] != s["state_log_sha256"]:
             sys.exit("the in-process run's state log differs from the multi-process run's")
         inproc.append(si["steps"] / si["wall_time_s"])
+        w = sh([os.path.join(a.bin, "ffsr-wire-bench"), "--scenario", a.scenario], env=env)
+        bare_writes.append(json.loads(w.stdout.strip().splitlines()[-1]))
         rt_small.append(ddsperf_round_trip_us(12, 4, env))
         rt_state.append(ddsperf_round_trip_us(1024, 4, env))
         print("rep %d: multi-process %.0f steps/s (--pin-cpus %.0f), plant alone %.0f steps/s, ddsperf RT %.1f us (12 B) %.1f us (1 KiB)"
@@ -197,6 +199,8 @@ writing, during the integration. It waits in the plant's socket for the plant's 
 which is integrating, and reading it afterwards takes {-grant_slack:.0f} us (medians).""")
     c0 = "controller_" + controllers[0] if controllers else None
     state_write = at("plant", "write_end")
+    bare_state = statistics.median(x["state_write_us"] for x in bare_writes)
+    bare_command = statistics.median(x["command_write_us"] for x in bare_writes)
     command_write = at(c0, "write_end") - at(c0, "compute_end") if c0 else float("nan")
     verdict = f"""
 **Why the target is {'met' if met else 'not met'} here.** With `--pin-cpus` a step's critical path is
@@ -207,7 +211,9 @@ The overhead has two parts:
 - **Each write costs about as much as a whole ping-pong hop.** Writing State{{k}} to its
   {len(controllers) + 1} readers takes {state_write:.0f} us, and writing Command{{k}} to its 2 readers
   (plant and orchestrator) takes {command_write:.0f} us: one unicast datagram per reader, as the shipped
-  configuration has no multicast. A one-way `ddsperf` hop (1 KiB, one reader) takes {same_cpu:.1f} us
+  configuration has no multicast. The same writes with no reader matched take {bare_state:.1f} and
+  {bare_command:.1f} us (`ffsr-wire-bench`: our conversion and Cyclone's serialisation), so nearly all of
+  it is the sends and the wake-ups of the readers. A one-way `ddsperf` hop (1 KiB, one reader) takes {same_cpu:.1f} us
   between two processes on one core and {cross_cpu:.1f} us between two cores, and that includes the
   reader's side. A step's two hops then cost the receiving side again: taking and converting the
   sample, and for the plant its checks and the checkpoint. It starts integrating

@@ -27,6 +27,10 @@ endif()
 add_executable(ffsr-rogue tools/ffsr_rogue.cpp)
 target_link_libraries(ffsr-rogue PRIVATE ffsr_wire)
 
+# The cost of one write of the step traffic with no reader (scripts/benchmark.py).
+add_executable(ffsr-wire-bench tools/ffsr_wire_bench.cpp)
+target_link_libraries(ffsr-wire-bench PRIVATE ffsr_plant ffsr_controllers ffsr_common ffsr_wire)
+
 # A telemetry client built against another DDS vendor (Fast DDS, types from fastddsgen): the
 # interoperability test. scripts/setup.sh installs both; without them the test fails loudly.
 find_package(fastrtps QUIET)
