@@ -56,6 +56,7 @@ class ControllerClient {
     double last_state = wall_seconds(), last_status = 0;
     while (!g_stop_requested) {
       announce_if_changed();
+      say_hello_if_idle();
       // The orchestrator's status (every 0.1 s, also while paused) says the run is alive: a
       // run can stay paused for as long as its user likes.
       for (const auto& s : status_reader_.take()) {
@@ -84,7 +85,8 @@ class ControllerClient {
       if (state.header.run_id != run_id_ || state.header.step <= last_step_) continue;
       last_step_ = state.header.step;
       last_state_s_ = wall_seconds();
-      if (!takes_part(state.assignment, spec_.id)) continue;
+      taking_part_ = takes_part(state.assignment, spec_.id);
+      if (!taking_part_) continue;
       answer(state);
     }
   }
@@ -107,6 +109,19 @@ class ControllerClient {
     trace_.mark(state.header.step, "compute_end");
     command_writer_.write(cmd);
     trace_.mark(state.header.step, "write_end");
+  }
+
+  /// Until it takes part in a step, the client says hello on its Command stream every loop
+  /// (a Command for step -1 with no channels). The plant and the orchestrator count a
+  /// controller's commands as reaching them only once a hello has arrived: a match alone does
+  /// not prove it, for the first sample of a freshly matched writer can still be missed (seen
+  /// once in CI: the orchestrator never got a Command{0} that the plant applied).
+  void say_hello_if_idle() {
+    std::lock_guard<std::mutex> lock(mu_);
+    if (taking_part_) return;
+    wire::CommandMsg hello;
+    hello.header = wire::Header{run_id_, 0, -1, 0, spec_.id};
+    command_writer_.write(hello);
   }
 
   void announce_if_changed() {
@@ -141,6 +156,7 @@ class ControllerClient {
   std::mutex mu_;
   StepTrace trace_{"controller_" + spec_.id};  // FFSR_TRACE=DIR
   int64_t last_step_ = -1;
+  bool taking_part_ = false;  // in the newest State's assignment (active or shadow)
   double last_state_s_ = 0;
   bool announced_ = false, ready_ = false;
   std::string inject_kind_;

@@ -145,9 +145,9 @@ bool OrchestratorNode::barrier(std::string* missing) const {
     } else if (plant != announced_.end() && !contains(plant->second.state_readers, id)) {
       why << id << " (plant state not yet matched) ";
     } else if (plant != announced_.end() && !contains(plant->second.command_writers, id)) {
-      why << id << " (commands not yet matched by the plant) ";
-    } else if (!contains(command_writers, id)) {
-      why << id << " (commands not yet matched by the orchestrator) ";
+      why << id << " (no hello on its commands at the plant yet) ";
+    } else if (!contains(command_writers, id) || !heard_.count(id)) {
+      why << id << " (no hello on its commands at the orchestrator yet) ";
     }
   }
   if (!contains(grant_writer_.matched_reader_ids(), kPlantId)) why << "plant (grant writer not matched) ";
@@ -312,6 +312,10 @@ void OrchestratorNode::handle_command(wire::CommandMsg& cmd) {
   if (mode_ == Mode::Ended) return;
   const std::string id = cmd.header.writer_id;
   const int64_t k = cmd.header.step;
+  if (k == -1 && cmd.header.run_id == options_.run_id) {  // a controller's hello
+    heard_.insert(id);
+    return;
+  }
   if (id == options_.drop.controller && k == options_.drop.step) {
     spdlog::warn("orchestrator: dropping the command of {} for step {} (--inject)", id, k);
     return;
@@ -597,7 +601,7 @@ std::string OrchestratorNode::reply_to(const wire::ControlRequestMsg& req) {
       auto plant = announced_.find(kPlantId);
       if (plant == announced_.end() || !contains(plant->second.state_readers, id))
         return "error: the plant's state has not reached " + id + " yet; try again";
-      if (!contains(plant->second.command_writers, id) || !contains(command_reader_.matched_writer_ids(), id))
+      if (!contains(plant->second.command_writers, id) || !heard_.count(id))
         return "error: " + id + "'s commands have not reached the plant and the orchestrator yet; try again";
       if (req.verb == "shadow") {
         extra_shadows_[channel].insert(id);

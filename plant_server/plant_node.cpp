@@ -79,6 +79,10 @@ void PlantNode::on_commands() {
   trace_.mark(step_, "command_in");
   last_activity_s_ = wall_seconds();
   for (auto& c : command_reader_.take()) {
+    if (c.header.step == -1 && c.header.run_id == options_.run_id) {  // a controller's hello
+      heard_.insert(c.header.writer_id);
+      continue;
+    }
     auto why = check_header(c.header, options_.run_id, 0, step_);
     if (!why && !scenario_.find_controller(c.header.writer_id)) why = "from a stranger (not a controller of this scenario)";
     if (!why) why = check_command_content(c, scenario_.robot);
@@ -210,7 +214,8 @@ void PlantNode::announce_if_changed() {
   a.channels = known_channels();
   a.state_readers = state_writer_.matched_reader_ids();
   std::sort(a.state_readers.begin(), a.state_readers.end());
-  a.command_writers = command_reader_.matched_writer_ids();
+  for (const auto& id : command_reader_.matched_writer_ids())  // matched, and a hello has come through
+    if (heard_.count(id)) a.command_writers.push_back(id);
   std::sort(a.command_writers.begin(), a.command_writers.end());
   const auto grant_writers = grant_reader_.matched_writer_ids();
   a.ready = std::count(grant_writers.begin(), grant_writers.end(), kOrchestratorId) > 0;

@@ -6,6 +6,7 @@
 #include <memory>
 #include <mutex>
 #include <optional>
+#include <set>
 #include <string>
 
 #include "ffsr/cli.hpp"
@@ -62,6 +63,7 @@ class PlantNode {
   double grant_received_s_ = 0;
   int64_t waiting_reported_ = -1;  // the step whose missing commands were last reported
   std::map<std::string, wire::CommandMsg> commands_;  // for step_, by controller id
+  std::set<std::string> heard_;                       // controllers whose hello has arrived
   std::map<std::string, std::vector<double>> last_applied_;
   // The sources State{step_}'s assignment implies. The grant names the same ones unless the
   // orchestrator has declared a fault since it decided that assignment.

@@ -34,7 +34,7 @@ int main(int argc, char** argv) {
       };
       cmd(run_id, "rogue_stranger", k, 9.0);                                   // not a controller of the scenario
       cmd("some_other_run", impersonate, k, 9.0);                               // another run's sample
-      cmd(run_id, impersonate, k - 3, 9.0);                                     // a stale step
+      cmd(run_id, impersonate, k >= 3 ? k - 3 : -2, 9.0);                       // a stale step (-1 is a hello)
       cmd(run_id, "rogue_stranger", k, std::numeric_limits<double>::infinity());  // non-finite
       ++sent;
     }
