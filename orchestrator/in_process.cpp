@@ -111,24 +111,15 @@ int run_in_process(const Scenario& scenario, const std::string& scenario_path, c
   const double wall = wall_seconds() - started;
   recorder.event({{"kind", "end"}, {"step", k}, {"t_s", step_time_s(k, scenario.dt_s)}, {"end_reason", "completed"},
                   {"detail", end_detail}});
-  const double sim = step_time_s(k, scenario.dt_s);
-  json s = {{"run_id", run_id},
-            {"mode", "in-process"},
-            {"scenario", scenario.name},
-            {"scenario_file", scenario_path},
-            {"end_reason", "completed"},
-            {"end_detail", end_detail},
-            {"steps", k},
-            {"states_recorded", k + 1},
-            {"dt_s", scenario.dt_s},
-            {"sim_time_s", sim},
-            {"wall_time_s", wall},
-            {"real_time_factor", wall > 0 ? sim / wall : 0.0},
-            {"phases", summary_phases(phase_log)},
-            {"assignments", summary_assignments(assignment_log)},
-            {"faults", json::array()},
-            {"rejected_samples", 0},
-            {"participants", json::object()}};
+  RunSummary run{run_id, scenario.name, scenario_path, "completed", end_detail};
+  run.steps = k;
+  run.states_recorded = k + 1;
+  run.dt_s = scenario.dt_s;
+  run.wall_time_s = wall;
+  run.phases = &phase_log;
+  run.assignments = &assignment_log;
+  json s = summary_json(run);
+  s["mode"] = "in-process";
   s["state_log_sha256"] = recorder.finish_state_log();
   recorder.write_summary(s);
   if (!quiet) std::cout << "\n";

@@ -623,28 +623,18 @@ std::string OrchestratorNode::reply_to(const wire::ControlRequestMsg& req) {
 }
 
 json OrchestratorNode::summary() const {
-  const int64_t steps = std::max<int64_t>(0, last_state_step_);
-  const double sim = step_time_s(steps, scenario_.dt_s);
-  const double wall = started_s_ > 0 ? ended_s_ - started_s_ : 0;
-  json participants = json::object();
-  for (const auto& [id, a] : announced_) participants[id] = {{"role", a.role}, {"type", a.controller_type}, {"pid", a.pid}, {"host", a.host}};
-  return json{{"run_id", options_.run_id},
-              {"scenario", scenario_.name},
-              {"scenario_file", options_.scenario_path},
-              {"end_reason", end_reason_},
-              {"end_detail", end_detail_},
-              {"steps", steps},
-              {"states_recorded", last_state_step_ + 1},
-              {"dt_s", scenario_.dt_s},
-              {"sim_time_s", sim},
-              {"wall_time_s", wall},
-              {"real_time_factor", wall > 0 ? sim / wall : 0.0},
-              {"phases", summary_phases(phase_log_)},
-              {"assignments", summary_assignments(assignment_log_)},
-              {"faults", faults_},
-              {"rejected_samples", rejected_},
-              {"participants", participants},
-              {"state_log_sha256", ""}};
+  RunSummary run{options_.run_id, scenario_.name, options_.scenario_path, end_reason_, end_detail_};
+  run.steps = std::max<int64_t>(0, last_state_step_);
+  run.states_recorded = last_state_step_ + 1;
+  run.dt_s = scenario_.dt_s;
+  run.wall_time_s = started_s_ > 0 ? ended_s_ - started_s_ : 0;
+  run.phases = &phase_log_;
+  run.assignments = &assignment_log_;
+  run.faults = faults_;
+  run.rejected_samples = rejected_;
+  for (const auto& [id, a] : announced_)
+    run.participants[id] = {{"role", a.role}, {"type", a.controller_type}, {"pid", a.pid}, {"host", a.host}};
+  return summary_json(run);
 }
 
 void OrchestratorNode::finish(const std::string& reason, const std::string& detail) {

@@ -1,4 +1,5 @@
 #include "ffsr/recorder.hpp"
+#include "ffsr/protocol.hpp"
 
 #include <sys/resource.h>
 #include <sys/stat.h>
@@ -211,6 +212,27 @@ nlohmann::json summary_assignments(const std::map<std::string, std::vector<StepS
     for (const auto& s : spans)
       out.push_back({{"channel", channel}, {"controller", s.name}, {"first_step", s.first}, {"last_step", s.last}});
   return out;
+}
+
+nlohmann::json summary_json(const RunSummary& run) {
+  const double sim = step_time_s(run.steps, run.dt_s);
+  return nlohmann::json{{"run_id", run.run_id},
+                        {"scenario", run.scenario_name},
+                        {"scenario_file", run.scenario_file},
+                        {"end_reason", run.end_reason},
+                        {"end_detail", run.end_detail},
+                        {"steps", run.steps},
+                        {"states_recorded", run.states_recorded},
+                        {"dt_s", run.dt_s},
+                        {"sim_time_s", sim},
+                        {"wall_time_s", run.wall_time_s},
+                        {"real_time_factor", run.wall_time_s > 0 ? sim / run.wall_time_s : 0.0},
+                        {"phases", summary_phases(*run.phases)},
+                        {"assignments", summary_assignments(*run.assignments)},
+                        {"faults", run.faults},
+                        {"rejected_samples", run.rejected_samples},
+                        {"participants", run.participants},
+                        {"state_log_sha256", ""}};
 }
 
 Recorder::Recorder(const std::string& dir, const Scenario& scenario, bool mcap)

@@ -48,6 +48,21 @@ nlohmann::json summary_phases(const std::vector<StepSpan>& phases);
 /// summary.json's `assignments` array, from the spans of each channel.
 nlohmann::json summary_assignments(const std::map<std::string, std::vector<StepSpan>>& by_channel);
 
+/// What summary.json says about a run, in every run mode (lockstep or in one process).
+struct RunSummary {
+  std::string run_id, scenario_name, scenario_file, end_reason, end_detail;
+  int64_t steps = 0;             // integrated
+  int64_t states_recorded = 0;
+  double dt_s = 0, wall_time_s = 0;
+  const std::vector<StepSpan>* phases = nullptr;
+  const std::map<std::string, std::vector<StepSpan>>* assignments = nullptr;
+  nlohmann::json faults = nlohmann::json::array();
+  long rejected_samples = 0;
+  nlohmann::json participants = nlohmann::json::object();
+};
+/// summary.json, with `state_log_sha256` empty until the state log is closed.
+nlohmann::json summary_json(const RunSummary& run);
+
 class Recorder {
  public:
   Recorder(const std::string& dir, const Scenario& scenario, bool mcap = true);
