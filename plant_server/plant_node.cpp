@@ -121,7 +121,7 @@ std::vector<std::string> PlantNode::missing_commands(const std::vector<wire::Cha
 /// the grant and the commands came first.
 void PlantNode::try_advance() {
   if (stop_ || step_ < 0) return;
-  if (ahead_ && grant_ && grant_->sources != ahead_->sources) {
+  if (ahead_ && grant_ && grant_->sources != expected_sources_) {
     model_.restore(*ahead_->before);
     last_applied_ = std::move(ahead_->applied_before);
     ahead_.reset();
@@ -132,7 +132,7 @@ void PlantNode::try_advance() {
     const std::vector<wire::ChannelSource>& sources = grant_ ? grant_->sources : expected_sources_;
     if (!missing_commands(sources).empty()) return;
     if (!grant_) {
-      ahead_ = Ahead{sources, model_.checkpoint(), last_applied_};
+      ahead_ = Ahead{model_.checkpoint(), last_applied_};
     } else if (sources != expected_sources_) {
       model_.restore(*model_.checkpoint());  // the same restart as after taking a step back
     }

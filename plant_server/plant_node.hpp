@@ -71,7 +71,6 @@ class PlantNode {
   // Step step_ integrated ahead of its grant, with expected_sources_: kept if the grant names
   // the same sources, else taken back to `before` and integrated again with the grant's.
   struct Ahead {
-    std::vector<wire::ChannelSource> sources;
     std::shared_ptr<const PlantModel::Checkpoint> before;
     std::map<std::string, std::vector<double>> applied_before;
   };
