@@ -288,11 +288,13 @@ Recorder::~Recorder() {
 }
 
 void Recorder::post(std::function<void()> job) {
+  bool wake;
   {
     std::lock_guard<std::mutex> lock(mu_);
     queue_.push_back(std::move(job));
+    wake = queue_.size() >= kWakeBatch;
   }
-  wake_.notify_one();
+  if (wake) wake_.notify_one();
 }
 
 void Recorder::work() {
@@ -300,26 +302,35 @@ void Recorder::work() {
   setpriority(PRIO_PROCESS, static_cast<id_t>(syscall(SYS_gettid)), 10);
   std::unique_lock<std::mutex> lock(mu_);
   for (;;) {
-    wake_.wait(lock, [this] { return closing_ || !queue_.empty(); });
-    if (queue_.empty()) return;  // closing, and everything written
-    auto job = std::move(queue_.front());
-    queue_.pop_front();
-    busy_ = true;
-    lock.unlock();
-    try {
-      job();
-    } catch (const std::exception& e) {  // e.g. a diagnostics file that cannot be created
-      std::fprintf(stderr, "ffsr recorder: %s\n", e.what());
+    // Woken by a full batch, a drain or the close, else every kWakePeriod: a wake-up per
+    // queued row would cost the loop's core two context switches per row.
+    wake_.wait_for(lock, kWakePeriod, [this] { return closing_ || draining_ || queue_.size() >= kWakeBatch; });
+    while (!queue_.empty()) {
+      auto job = std::move(queue_.front());
+      queue_.pop_front();
+      busy_ = true;
+      lock.unlock();
+      try {
+        job();
+      } catch (const std::exception& e) {  // e.g. a diagnostics file that cannot be created
+        std::fprintf(stderr, "ffsr recorder: %s\n", e.what());
+      }
+      lock.lock();
+      busy_ = false;
     }
-    lock.lock();
-    busy_ = false;
-    if (queue_.empty()) idle_.notify_all();
+    draining_ = false;  // else the wait above would return at once, holding the lock
+    idle_.notify_all();
+    if (closing_) return;  // everything written
   }
 }
 
 void Recorder::drain() {
   std::unique_lock<std::mutex> lock(mu_);
-  idle_.wait(lock, [this] { return queue_.empty() && !busy_; });
+  while (!queue_.empty() || busy_) {
+    draining_ = true;
+    wake_.notify_one();
+    idle_.wait(lock);
+  }
 }
 
 void Recorder::state(const wire::StateMsg& state) {

@@ -9,6 +9,7 @@
 // (finish_state_log, write_summary, the destructor) wait for the queue to empty.
 #pragma once
 
+#include <chrono>
 #include <condition_variable>
 #include <cstdio>
 #include <deque>
@@ -111,10 +112,12 @@ class Recorder {
   std::string digest_;
   size_t width_joints_ = 0, width_wheels_ = 0;
 
+  static constexpr size_t kWakeBatch = 256;
+  static constexpr std::chrono::milliseconds kWakePeriod{20};
   std::mutex mu_;
   std::condition_variable wake_, idle_;
   std::deque<std::function<void()>> queue_;
-  bool busy_ = false, closing_ = false;
+  bool busy_ = false, closing_ = false, draining_ = false;
   std::thread worker_;  // last: starts once everything above exists
 };
 
