@@ -82,7 +82,9 @@ class ControllerClient {
     std::lock_guard<std::mutex> lock(mu_);
     trace_.mark(last_step_ + 1, "state_in");
     for (const auto& state : state_reader_.take()) {
-      if (state.header.run_id != run_id_ || state.header.step <= last_step_) continue;
+      if (state.header.run_id != run_id_) continue;
+      if (state.header.writer_id == kPlantId) heard_plant_ = true;  // a hello (step -1) or a real State
+      if (state.header.step <= last_step_) continue;
       last_step_ = state.header.step;
       last_state_s_ = wall_seconds();
       taking_part_ = takes_part(state.assignment, spec_.id);
@@ -127,7 +129,13 @@ class ControllerClient {
   void announce_if_changed() {
     const auto readers = command_writer_.matched_reader_ids();
     const auto writers = state_reader_.matched_writer_ids();
-    const bool ready = contains(readers, kPlantId) && contains(readers, kOrchestratorId) && contains(writers, kPlantId);
+    bool heard;
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      heard = heard_plant_;
+    }
+    // Matched both ways, and the plant's State stream has delivered (its hello, or a State).
+    const bool ready = contains(readers, kPlantId) && contains(readers, kOrchestratorId) && contains(writers, kPlantId) && heard;
     if (announced_ && ready == ready_) return;
     wire::AnnouncementMsg a;
     a.participant_id = spec_.id;
@@ -157,6 +165,7 @@ class ControllerClient {
   StepTrace trace_{"controller_" + spec_.id};  // FFSR_TRACE=DIR
   int64_t last_step_ = -1;
   bool taking_part_ = false;  // in the newest State's assignment (active or shadow)
+  bool heard_plant_ = false;  // some State of the plant's has arrived
   double last_state_s_ = 0;
   bool announced_ = false, ready_ = false;
   std::string inject_kind_;

@@ -127,14 +127,18 @@ bool OrchestratorNode::barrier(std::string* missing) const {
   if (plant == announced_.end()) {
     why << "plant (not announced) ";
   } else {
-    if (!plant->second.ready) why << "plant (grant reader not matched) ";
+    if (!plant->second.ready) why << "plant (grant reader not matched, or no hello on the grants yet) ";
     if (!contains(plant->second.state_readers, kOrchestratorId)) why << "plant (state not matched to orchestrator) ";
   }
   // A match is seen by each side on its own: a writer that has matched a reader may send before
   // that reader has matched the writer, and a volatile reader never gets that sample. So both
   // sides of every step stream are checked: State (plant writer, orchestrator and controller
-  // readers), Command (controller writers, plant and orchestrator readers), Grant.
+  // readers), Command (controller writers, plant and orchestrator readers), Grant. Even both
+  // matches did not prove delivery once (a Command{0} the orchestrator never got), so every step
+  // stream must also have carried a hello to its readers: State (the plant's, before the start),
+  // Command (each controller's), Grant (the orchestrator's, sent below until the start).
   if (!contains(state_reader_.matched_writer_ids(), kPlantId)) why << "plant (orchestrator's state reader not matched) ";
+  else if (!heard_plant_) why << "plant (no hello on its state at the orchestrator yet) ";
   const auto command_writers = command_reader_.matched_writer_ids();
   for (const auto& id : required_) {
     auto a = announced_.find(id);
@@ -176,6 +180,10 @@ void OrchestratorNode::start() {
 
 void OrchestratorNode::handle_state(wire::StateMsg& state) {
   if (mode_ == Mode::Ended) return;
+  if (state.header.step == -1 && state.header.writer_id == kPlantId && state.header.run_id == options_.run_id) {
+    heard_plant_ = true;  // the plant's hello: its State stream reaches this reader
+    return;
+  }
   if (auto why = check_header(state.header, options_.run_id, 0, last_state_step_ + 1)) {
     reject(state.header.writer_id, state.header.step, "state " + *why);
     return;
@@ -433,6 +441,9 @@ void OrchestratorNode::fault(const std::string& participant, const std::string& 
 
 void OrchestratorNode::tick(double now) {
   if (mode_ == Mode::Waiting) {
+    wire::GrantMsg hello;  // step -1 and no next phase: not the start grant
+    hello.header = wire::Header{options_.run_id, 0, -1, 0, kOrchestratorId};
+    grant_writer_.write(hello);
     std::string missing;
     if (barrier(&missing)) {
       start();

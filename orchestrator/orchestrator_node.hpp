@@ -113,6 +113,7 @@ class OrchestratorNode {
   std::optional<wire::GrantMsg> grant_;  // for last_state_step_, once sent
   std::vector<std::vector<wire::ChannelSource>> granted_sources_;  // of each revision of grant_
   std::set<std::string> heard_;  // controllers whose hello (Command for step -1) has arrived
+  bool heard_plant_ = false;     // the plant's hello (State for step -1) has arrived
   double grant_sent_s_ = 0;
   double plant_deadline_s_ = 0;
   std::map<int64_t, StepCommands> steps_;

@@ -16,7 +16,7 @@
 namespace {
 
 const char* kUsage =
-    "usage: ffsr-plant --scenario FILE --run-id ID [--debug] [--inject drop-command:CONTROLLER@STEP]\n"
+    "usage: ffsr-plant --scenario FILE --run-id ID [--debug] [--inject drop-command:CONTROLLER@STEP|mute-hello]\n"
     "       ffsr-plant --scenario FILE --standalone-steps N   (Simbody alone, no middleware: prints steps/s)\n"
     "       ffsr-plant --scenario FILE --replay STATE_CSV      (the same, replaying a run's applied torques and phases)\n";
 
@@ -122,7 +122,9 @@ int main(int argc, char** argv) {
     ffsr::PlantNodeOptions options;
     options.run_id = args.required("run-id");
     options.debug = args.has("debug");
-    if (args.has("inject")) options.drop = ffsr::parse_drop_command(args.get("inject", ""));  // fault injection for tests
+    const std::string inject = args.get("inject", "");
+    if (inject == "mute-hello") options.mute_hello = true;
+    else if (!inject.empty()) options.drop = ffsr::parse_drop_command(inject);  // fault injection for tests
     ffsr::install_stop_handlers();
     ffsr::PlantNode node(scenario, options);
     return node.run();

@@ -54,6 +54,10 @@ void PlantNode::on_grants() {
       stop_ = true;
       continue;
     }
+    if (g.header.step == -1 && g.next_phase.empty()) {  // the orchestrator's hello, before the start
+      if (g.header.writer_id == kOrchestratorId) heard_orchestrator_ = true;
+      continue;
+    }
     if (g.header.step == -1) {  // the start grant
       if (step_ != -1) continue;
       phase_ = g.next_phase;
@@ -184,6 +188,18 @@ void PlantNode::publish_state() {
   trace_.mark(step_, "write_begin");
   state_writer_.write(msg);
   trace_.mark(step_, "write_end");
+  last_state_s_ = wall_seconds();
+}
+
+/// While it is not stepping (before the start; a step waiting 10 ms or more, e.g. paused), the
+/// plant says hello on its State stream: a State for step -1 with no plant data. A reader counts
+/// the plant as reaching it only once some State has arrived: a match alone does not prove it.
+void PlantNode::say_hello_if_idle(double now) {
+  if (step_ >= 0 && now - last_state_s_ < 0.01) return;
+  wire::StateMsg hello;
+  hello.header = wire::Header{options_.run_id, 0, -1, 0, kPlantId};
+  if (!options_.mute_hello) state_writer_.write(hello);
+  last_state_s_ = now;
 }
 
 /// The orchestrator sees the commands it received, not those the plant received: a controller
@@ -218,7 +234,7 @@ void PlantNode::announce_if_changed() {
     if (heard_.count(id)) a.command_writers.push_back(id);
   std::sort(a.command_writers.begin(), a.command_writers.end());
   const auto grant_writers = grant_reader_.matched_writer_ids();
-  a.ready = std::count(grant_writers.begin(), grant_writers.end(), kOrchestratorId) > 0;
+  a.ready = std::count(grant_writers.begin(), grant_writers.end(), kOrchestratorId) > 0 && heard_orchestrator_;
   a.pid = static_cast<int32_t>(getpid());
   a.host = hostname();
   if (last_announcement_ && last_announcement_->ready == a.ready && last_announcement_->state_readers == a.state_readers &&
@@ -242,6 +258,7 @@ int PlantNode::run() {
       if (stop_) return 0;
       announce_if_changed();
       const double now = wall_seconds();
+      say_hello_if_idle(now);
       for (const auto& s : status_reader_.take())
         if (s.run_id == options_.run_id) last_activity_s_ = now;  // a paused run is not a dead one
       if (!options_.debug) {

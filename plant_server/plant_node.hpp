@@ -24,6 +24,9 @@ struct PlantNodeOptions {
   // arrival, as if lost in transit (its writer died between sending to the orchestrator and
   // sending to the plant).
   DroppedCommand drop;
+  // Fault injection for tests: never say hello on the State stream, so the start barrier
+  // cannot be met.
+  bool mute_hello = false;
 };
 
 class PlantNode {
@@ -42,6 +45,7 @@ class PlantNode {
   /// Integrates step_ with these sources (mu_ held, every command they name present).
   void integrate(const std::vector<wire::ChannelSource>& sources);
   void publish_state();
+  void say_hello_if_idle(double now);  // mu_ held
   void announce_if_changed();
   void report_if_waiting(double now);  // mu_ held
 
@@ -79,6 +83,8 @@ class PlantNode {
   std::string phase_;
   wire::Assignment assignment_;
   bool stop_ = false;
+  bool heard_orchestrator_ = false;  // its hello on the Grant stream has arrived
+  double last_state_s_ = 0;          // wall time of the last State written (hello included)
   double last_activity_s_ = 0;
   long rejected_ = 0;
   std::optional<wire::AnnouncementMsg> last_announcement_;

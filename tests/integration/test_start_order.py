@@ -42,4 +42,29 @@ for name, order in ORDERS.items():
     h.check(s and s["state_log_sha256"] == ref["state_log_sha256"], "%s: same state log as the launcher's run" % name)
     rc = {who: p.returncode for who, p in procs.items()}
     h.check(all(v == 0 for v in rc.values()), "%s: every process exits 0 (%s)" % (name, rc))
+
+# Matching is not delivery: the barrier also waits for a hello on every step stream. A plant that
+# never says hello on its State stream is matched everywhere, yet the run must not start, and the
+# error must say what it waited for.
+import json
+mute = json.load(open(scenario))
+mute["runtime"]["start_timeout_s"] = 3
+mute_path = h.write_scenario(d, "mute", mute)
+rid = h.run_id("mute")
+out = os.path.join(d, "mute")
+procs = {"plant": ["ffsr-plant", "--inject", "mute-hello"], "orchestrator": ["ffsr-orchestrator", "--out", out],
+         "joint_pd": ["ffsr-controller", "--id", "joint_pd"], "attitude_pd": ["ffsr-controller", "--id", "attitude_pd"]}
+procs = {who: subprocess.Popen([os.path.join(h.BIN, cmd[0]), "--scenario", mute_path, "--run-id", rid] + cmd[1:], env=h.ENV,
+                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True) for who, cmd in procs.items()}
+code = procs["orchestrator"].wait(timeout=60)
+for p in procs.values():
+    try:
+        p.wait(timeout=15)
+    except subprocess.TimeoutExpired:
+        p.kill()
+s = h.read_summary(out)
+detail = s.get("end_detail", "") if s else ""
+h.check(code != 0 and s and s["end_reason"] == "error" and s["steps"] == 0, "mute plant: the run does not start", detail)
+h.check("plant (no hello on its state at the orchestrator yet)" in detail and "joint_pd (not matched)" in detail,
+        "mute plant: the error names the missing hello, and the controllers that have not heard the plant", detail)
 h.done()

@@ -50,7 +50,7 @@ class StateListener : public DataReaderListener {
     ffsr_wire::State s;
     SampleInfo info;
     while (reader->take_next_sample(&s, &info) == ReturnCode_t::RETCODE_OK) {
-      if (!info.valid_data) continue;
+      if (!info.valid_data || s.header().step() < 0) continue;  // step -1: the plant's hello
       std::printf("%lld,%lld,%.17g,%.17g,%.17g\n", static_cast<long long>(s.header().step()),
                   static_cast<long long>(s.header().t_ns()), s.joint_angles().empty() ? 0.0 : s.joint_angles()[0],
                   s.end_effector_position()[0], s.angular_momentum()[2]);
