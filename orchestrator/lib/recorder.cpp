@@ -298,8 +298,9 @@ void Recorder::post(std::function<void()> job) {
 }
 
 void Recorder::work() {
-  // Below the loop's processes: formatting never takes a core from the plant or a controller.
-  setpriority(PRIO_PROCESS, static_cast<id_t>(syscall(SYS_gettid)), 10);
+  // Below the loop's threads: formatting never takes a core from the plant, a controller, or the
+  // orchestrator's own listener, which `ffsr run --pin-cpus` runs at nice 19 (so 10 was above it).
+  setpriority(PRIO_PROCESS, static_cast<id_t>(syscall(SYS_gettid)), 19);
   std::unique_lock<std::mutex> lock(mu_);
   for (;;) {
     // Woken by a full batch, a drain or the close, else every kWakePeriod: a wake-up per
