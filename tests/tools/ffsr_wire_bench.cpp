@@ -3,10 +3,25 @@
 // matched. The samples are real: State{0} of the scenario's plant and the first controller's
 // Command{0}. scripts/benchmark.py reports it beside the writes of a run.
 //   ffsr-wire-bench --scenario FILE [--writes N]   prints one JSON line, us per write
+//
+// With --skeleton ROLE it is one process of a skeleton lockstep: the step's messages, with the
+// same topics, types, QoS and samples, and nothing else. The plant writes State{k}; the
+// controller answers Command{k} at once (no control law); the orchestrator reads both and answers
+// Grant{k} at once; the plant, once it holds the command, spins --work-us (a stand-in for the
+// physics that touches no memory), and once it also holds the grant writes State{k+1}. The
+// plant prints one JSON line: the step period, and the period less the work, the skeleton's
+// overhead per step. So it measures the floor the lockstep protocol itself sets on this machine.
+// With --physics the work is the scenario's Simbody plant instead (zero torques: integrate a
+// step, fill the State that is sent), timed first alone in the same process, without messages.
+//   ffsr-wire-bench --scenario FILE --skeleton plant|controller|orchestrator --run-id R
+//                   [--steps N] [--work-us W | --physics]
 #include <unistd.h>
 
+#include <atomic>
 #include <chrono>
 #include <cstdio>
+#include <mutex>
+#include <thread>
 
 #include "ffsr/cli.hpp"
 #include "ffsr/controller.hpp"
@@ -23,11 +38,163 @@ double us_per_call(long n, F&& f) {
   return std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count() / static_cast<double>(n);
 }
 
+constexpr int64_t kEnd = -99;  // a State for this step ends the skeleton
+
+double now_us() {
+  return std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+
+int skeleton(const std::string& role, const std::string& run_id, const ffsr::wire::StateMsg& state0,
+             const ffsr::wire::CommandMsg& command0, const ffsr::Scenario& scenario, long steps, double work_us,
+             bool physics) {
+  const int domain_id = scenario.runtime.domain_id;
+  using namespace ffsr::wire;
+  Domain domain(domain_id, run_id, role == "controller" ? command0.header.writer_id : role);
+  std::atomic<bool> done{false};
+  std::mutex mu;
+  if (role == "controller") {
+    Reader<StateMsg> states(domain);
+    Writer<CommandMsg> commands(domain);
+    int64_t last = -1;
+    states.on_data([&] {
+      std::lock_guard<std::mutex> lock(mu);
+      for (const auto& st : states.take()) {
+        if (st.header.step == kEnd) done = true;
+        if (st.header.step <= last) continue;
+        last = st.header.step;
+        CommandMsg c = command0;
+        c.header.step = st.header.step;
+        c.header.t_ns = st.header.t_ns;
+        commands.write(c);
+      }
+    });
+    while (!done) std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    return 0;
+  }
+  if (role == "orchestrator") {
+    Reader<StateMsg> states(domain);
+    Reader<CommandMsg> commands(domain);
+    Writer<GrantMsg> grants(domain);
+    int64_t last = -1;
+    states.on_data([&] {
+      std::lock_guard<std::mutex> lock(mu);
+      for (const auto& st : states.take()) {
+        if (st.header.step == kEnd) done = true;
+        if (st.header.step <= last) continue;
+        last = st.header.step;
+        GrantMsg g;
+        g.header = Header{run_id, 0, st.header.step, st.header.t_ns, "orchestrator"};
+        g.sources = ffsr::sources_of(st.assignment);
+        g.next_phase = st.phase;
+        g.next_assignment = st.assignment;
+        grants.write(g);
+      }
+    });
+    commands.on_data([&] {
+      std::lock_guard<std::mutex> lock(mu);
+      commands.take();
+    });
+    while (!done) std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    return 0;
+  }
+  if (role != "plant") throw std::runtime_error("--skeleton: expected plant, controller or orchestrator, got " + role);
+  Writer<StateMsg> states(domain);
+  Reader<CommandMsg> commands(domain);
+  Reader<GrantMsg> grants(domain);
+  // Wait for both readers of State and both writers towards the plant; then State{0} is written
+  // again every 100 ms until it is answered (a tool, not the runtime: a first sample may be lost).
+  while (states.matched_reader_ids().size() < 2 || commands.matched_writer_ids().empty() || grants.matched_writer_ids().empty())
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  int64_t k = 0;
+  bool have_command = false, have_grant = false, worked = false;
+  double t_first = 0, t_last = 0;
+  const long warm_up = 20;
+  StateMsg st = state0;
+  const std::vector<double> joints(scenario.robot.links.size(), 0.0), wheels(scenario.robot.wheels.size(), 0.0);
+  auto step_physics = [&](ffsr::PlantModel& m, int64_t step) {  // step -> step + 1
+    m.set_torques(joints, wheels);
+    m.advance_to(ffsr::step_time_s(step + 1, scenario.dt_s));
+    return m.snapshot();
+  };
+  double alone_us = 0;
+  if (physics) {  // the same work without messages first
+    ffsr::PlantModel alone(scenario);
+    double t0 = 0;
+    for (int64_t i = 0; i < warm_up + steps; ++i) {
+      if (i == warm_up) t0 = now_us();
+      step_physics(alone, i);
+    }
+    alone_us = (now_us() - t0) / static_cast<double>(steps);
+  }
+  ffsr::PlantModel model(scenario);
+  double in_loop_us = 0;  // the physics' own time inside the loop
+  auto publish = [&] {
+    st.header.step = k;
+    st.header.t_ns = k * 10000000;
+    if (k == warm_up) t_first = now_us();
+    if (k == warm_up + steps) {
+      t_last = now_us();
+      done = true;
+      return;
+    }
+    states.write(st);
+  };
+  auto advance = [&] {  // mu held
+    if (have_command && !worked) {
+      if (physics) {
+        const double t0 = now_us();
+        st.plant = step_physics(model, k);
+        if (k >= warm_up) in_loop_us += now_us() - t0;
+      } else {
+        const double until = now_us() + work_us;
+        while (now_us() < until) {
+        }
+      }
+      worked = true;
+    }
+    if (!(worked && have_grant)) return;
+    have_command = have_grant = worked = false;
+    ++k;
+    publish();
+  };
+  commands.on_data([&] {
+    std::lock_guard<std::mutex> lock(mu);
+    for (const auto& c : commands.take())
+      if (c.header.step == k) have_command = true;
+    advance();
+  });
+  grants.on_data([&] {
+    std::lock_guard<std::mutex> lock(mu);
+    for (const auto& g : grants.take())
+      if (g.header.step == k) have_grant = true;
+    advance();
+  });
+  {
+    std::lock_guard<std::mutex> lock(mu);
+    publish();
+  }
+  while (!done) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    std::lock_guard<std::mutex> lock(mu);
+    if (k == 0 && !done) publish();
+  }
+  st.header.step = kEnd;
+  for (int i = 0; i < 5; ++i) {
+    states.write(st);
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  const double period = (t_last - t_first) / static_cast<double>(steps);
+  const double work = physics ? alone_us : work_us;
+  std::printf("{\"steps\": %ld, \"period_us\": %.2f, \"work_us\": %.2f, \"overhead_us\": %.2f, \"physics\": %s, \"physics_in_loop_us\": %.2f}\n",
+              steps, period, work, period - work, physics ? "true" : "false", in_loop_us / static_cast<double>(steps));
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
   try {
-    ffsr::Args args(argc, argv, {});
+    ffsr::Args args(argc, argv, {"physics"});
     const ffsr::Scenario scenario = ffsr::load_scenario(args.required("scenario"));
     const long n = static_cast<long>(args.number("writes", 20000));
     ffsr::PlantModel model(scenario);
@@ -43,6 +210,9 @@ int main(int argc, char** argv) {
     command.header = ffsr::wire::Header{state.header.run_id, 0, 0, 0, scenario.controllers.front().id};
     for (auto& [channel, values] : out.channels) command.channels.push_back(ffsr::wire::ChannelCommand{channel, values});
     command.diagnostics = out.diagnostics;
+    if (args.has("skeleton"))
+      return skeleton(args.get("skeleton", ""), args.required("run-id"), state, command, scenario,
+                      static_cast<long>(args.number("steps", 2000)), args.number("work-us", 120), args.has("physics"));
 
     // A domain and run of its own: nothing else matches these writers.
     ffsr::wire::Domain domain(scenario.runtime.domain_id, "wire_bench_" + std::to_string(getpid()), "wire_bench");
