@@ -21,6 +21,7 @@
 #include <chrono>
 #include <cstdio>
 #include <mutex>
+#include <optional>
 #include <thread>
 
 #include "ffsr/cli.hpp"
@@ -52,47 +53,44 @@ int skeleton(const std::string& role, const std::string& run_id, const ffsr::wir
   Domain domain(domain_id, run_id, role == "controller" ? command0.header.writer_id : role);
   std::atomic<bool> done{false};
   std::mutex mu;
-  if (role == "controller") {
-    Reader<StateMsg> states(domain);
-    Writer<CommandMsg> commands(domain);
+  if (role == "controller" || role == "orchestrator") {
+    // Both answer each new State at once: the controller with its Command, the orchestrator
+    // with a Grant naming the State's own assignment (it also takes the commands, and drops them).
+    std::optional<Writer<CommandMsg>> commands;
+    std::optional<Writer<GrantMsg>> grants;
+    std::optional<Reader<CommandMsg>> observed;
+    if (role == "controller") {
+      commands.emplace(domain);
+    } else {
+      grants.emplace(domain);
+      observed.emplace(domain);
+      observed->on_data([&] {
+        std::lock_guard<std::mutex> lock(mu);
+        observed->take();
+      });
+    }
     int64_t last = -1;
+    Reader<StateMsg> states(domain);  // after what its listener uses, so it goes first
     states.on_data([&] {
       std::lock_guard<std::mutex> lock(mu);
       for (const auto& st : states.take()) {
         if (st.header.step == kEnd) done = true;
         if (st.header.step <= last) continue;
         last = st.header.step;
-        CommandMsg c = command0;
-        c.header.step = st.header.step;
-        c.header.t_ns = st.header.t_ns;
-        commands.write(c);
+        if (commands) {
+          CommandMsg c = command0;
+          c.header.step = st.header.step;
+          c.header.t_ns = st.header.t_ns;
+          commands->write(c);
+        } else {
+          GrantMsg g;
+          g.header = Header{run_id, 0, st.header.step, st.header.t_ns, "orchestrator"};
+          g.sources = ffsr::sources_of(st.assignment);
+          g.next_phase = st.phase;
+          g.next_assignment = st.assignment;
+          grants->write(g);
+        }
       }
-    });
-    while (!done) std::this_thread::sleep_for(std::chrono::milliseconds(10));
-    return 0;
-  }
-  if (role == "orchestrator") {
-    Reader<StateMsg> states(domain);
-    Reader<CommandMsg> commands(domain);
-    Writer<GrantMsg> grants(domain);
-    int64_t last = -1;
-    states.on_data([&] {
-      std::lock_guard<std::mutex> lock(mu);
-      for (const auto& st : states.take()) {
-        if (st.header.step == kEnd) done = true;
-        if (st.header.step <= last) continue;
-        last = st.header.step;
-        GrantMsg g;
-        g.header = Header{run_id, 0, st.header.step, st.header.t_ns, "orchestrator"};
-        g.sources = ffsr::sources_of(st.assignment);
-        g.next_phase = st.phase;
-        g.next_assignment = st.assignment;
-        grants.write(g);
-      }
-    });
-    commands.on_data([&] {
-      std::lock_guard<std::mutex> lock(mu);
-      commands.take();
     });
     while (!done) std::this_thread::sleep_for(std::chrono::milliseconds(10));
     return 0;
