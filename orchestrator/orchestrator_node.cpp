@@ -441,9 +441,12 @@ void OrchestratorNode::fault(const std::string& participant, const std::string& 
 
 void OrchestratorNode::tick(double now) {
   if (mode_ == Mode::Waiting) {
-    wire::GrantMsg hello;  // step -1 and no next phase: not the start grant
-    hello.header = wire::Header{options_.run_id, 0, -1, 0, kOrchestratorId};
-    grant_writer_.write(hello);
+    if (now - last_hello_s_ >= 0.01) {  // the loop ticks every 2 ms
+      wire::GrantMsg hello;             // step -1 and no next phase: not the start grant
+      hello.header = wire::Header{options_.run_id, 0, -1, 0, kOrchestratorId};
+      grant_writer_.write(hello);
+      last_hello_s_ = now;
+    }
     std::string missing;
     if (barrier(&missing)) {
       start();

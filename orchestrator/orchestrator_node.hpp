@@ -114,6 +114,7 @@ class OrchestratorNode {
   std::vector<std::vector<wire::ChannelSource>> granted_sources_;  // of each revision of grant_
   std::set<std::string> heard_;  // controllers whose hello (Command for step -1) has arrived
   bool heard_plant_ = false;     // the plant's hello (State for step -1) has arrived
+  double last_hello_s_ = 0;      // wall time of this orchestrator's last hello on the Grant stream
   double grant_sent_s_ = 0;
   double plant_deadline_s_ = 0;
   std::map<int64_t, StepCommands> steps_;
