@@ -199,12 +199,7 @@ void OrchestratorNode::handle_state(wire::StateMsg& state) {
       reject(kPlantId, k, "state says it applied revision " + std::to_string(r) + " of grant " + std::to_string(k - 1) +
                               ", which was never sent");
     const auto& applied = granted_sources_[std::min<size_t>(r, granted_sources_.size() - 1)];
-    for (const auto& src : applied) {
-      const std::string who = src.kind == wire::SourceKind::Controller ? src.controller
-                              : src.kind == wire::SourceKind::Hold     ? kHoldSource
-                                                                       : kZeroSource;
-      extend_span(assignment_log_[src.channel], who, k - 1);
-    }
+    for (const auto& src : applied) extend_span(assignment_log_[src.channel], source_name(src), k - 1);
     auto previous = steps_.find(k - 1);
     if (previous != steps_.end()) previous->second.applied = applied;
   }

@@ -88,6 +88,15 @@ wire::ChannelSource channel_source(const std::string& channel, const std::string
   return {channel, wire::SourceKind::Controller, who};
 }
 
+const std::string& source_name(const wire::ChannelSource& source) {
+  switch (source.kind) {
+    case wire::SourceKind::Hold: return kHoldSource;
+    case wire::SourceKind::Zero: return kZeroSource;
+    case wire::SourceKind::Controller: break;
+  }
+  return source.controller;
+}
+
 std::vector<wire::ChannelSource> sources_of(const wire::Assignment& assignment) {
   std::vector<wire::ChannelSource> sources;
   for (const auto& ca : assignment) sources.push_back(channel_source(ca.channel, ca.active));

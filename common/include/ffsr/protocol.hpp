@@ -51,6 +51,9 @@ bool is_active(const wire::Assignment& assignment, const std::string& id);
 /// `zero` pseudo-controller.
 wire::ChannelSource channel_source(const std::string& channel, const std::string& who);
 
+/// Its inverse: the name a source goes by (the controller's id, `$hold` or `$zero`).
+const std::string& source_name(const wire::ChannelSource& source);
+
 /// The sources an assignment names: each channel's active entry, in the assignment's order.
 std::vector<wire::ChannelSource> sources_of(const wire::Assignment& assignment);
 
