@@ -7,7 +7,7 @@ namespace ffsr {
 namespace {
 
 TEST(Protocol, SourceNamesRoundTrip) {
-  for (const std::string who : {std::string("joint_pd"), kHoldSource, kZeroSource}) {
+  for (const std::string& who : {std::string("joint_pd"), kHoldSource, kZeroSource}) {
     const wire::ChannelSource src = channel_source("joints", who);
     EXPECT_EQ(src.channel, "joints");
     EXPECT_EQ(source_name(src), who);
