@@ -122,7 +122,7 @@ class ControllerClient {
     std::lock_guard<std::mutex> lock(mu_);
     if (taking_part_) return;
     wire::CommandMsg hello;
-    hello.header = wire::Header{run_id_, 0, -1, 0, spec_.id};
+    hello.header = hello_header(run_id_, spec_.id);
     command_writer_.write(hello);
   }
 

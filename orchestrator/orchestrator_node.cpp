@@ -180,7 +180,7 @@ void OrchestratorNode::start() {
 
 void OrchestratorNode::handle_state(wire::StateMsg& state) {
   if (mode_ == Mode::Ended) return;
-  if (state.header.step == -1 && state.header.writer_id == kPlantId && state.header.run_id == options_.run_id) {
+  if (is_hello(state.header, options_.run_id) && state.header.writer_id == kPlantId) {
     heard_plant_ = true;  // the plant's hello: its State stream reaches this reader
     return;
   }
@@ -315,7 +315,7 @@ void OrchestratorNode::handle_command(wire::CommandMsg& cmd) {
   if (mode_ == Mode::Ended) return;
   const std::string id = cmd.header.writer_id;
   const int64_t k = cmd.header.step;
-  if (k == -1 && cmd.header.run_id == options_.run_id) {  // a controller's hello
+  if (is_hello(cmd.header, options_.run_id)) {  // a controller's
     heard_.insert(id);
     return;
   }
@@ -438,7 +438,7 @@ void OrchestratorNode::tick(double now) {
   if (mode_ == Mode::Waiting) {
     if (now - last_hello_s_ >= 0.01) {  // the loop ticks every 2 ms
       wire::GrantMsg hello;             // step -1 and no next phase: not the start grant
-      hello.header = wire::Header{options_.run_id, 0, -1, 0, kOrchestratorId};
+      hello.header = hello_header(options_.run_id, kOrchestratorId);
       grant_writer_.write(hello);
       last_hello_s_ = now;
     }

@@ -54,7 +54,7 @@ void PlantNode::on_grants() {
       stop_ = true;
       continue;
     }
-    if (g.header.step == -1 && g.next_phase.empty()) {  // the orchestrator's hello, before the start
+    if (is_hello(g.header, options_.run_id) && g.next_phase.empty()) {  // the orchestrator's, before the start
       if (g.header.writer_id == kOrchestratorId) heard_orchestrator_ = true;
       continue;
     }
@@ -83,7 +83,7 @@ void PlantNode::on_commands() {
   trace_.mark(step_, "command_in");
   last_activity_s_ = wall_seconds();
   for (auto& c : command_reader_.take()) {
-    if (c.header.step == -1 && c.header.run_id == options_.run_id) {  // a controller's hello
+    if (is_hello(c.header, options_.run_id)) {  // a controller's
       heard_.insert(c.header.writer_id);
       continue;
     }
@@ -197,7 +197,7 @@ void PlantNode::publish_state() {
 void PlantNode::say_hello_if_idle(double now) {
   if (step_ >= 0 && now - last_state_s_ < 0.01) return;
   wire::StateMsg hello;
-  hello.header = wire::Header{options_.run_id, 0, -1, 0, kPlantId};
+  hello.header = hello_header(options_.run_id, kPlantId);
   if (!options_.mute_hello) state_writer_.write(hello);
   last_state_s_ = now;
 }

@@ -23,6 +23,19 @@ inline const std::string kOrchestratorId = "orchestrator";
 int64_t step_time_ns(int64_t step, double dt_s);
 double step_time_s(int64_t step, double dt_s);
 
+/// A hello: a sample for step -1 that carries nothing but its header. Every step stream says
+/// hello until it is in use (Command: an idle controller; State: the plant while not stepping;
+/// Grant: the orchestrator before the start), and the start barrier counts a stream as
+/// delivering only once one has arrived. (The start grant is also for step -1; it names the
+/// first phase, a hello names none.)
+inline constexpr int64_t kHelloStep = -1;
+inline wire::Header hello_header(const std::string& run_id, const std::string& writer_id) {
+  return wire::Header{run_id, 0, kHelloStep, 0, writer_id};
+}
+inline bool is_hello(const wire::Header& header, const std::string& run_id) {
+  return header.step == kHelloStep && header.run_id == run_id;
+}
+
 /// Why a sample header is not acceptable for `expected_step`, or nullopt if it is.
 std::optional<std::string> check_header(const wire::Header& header, const std::string& run_id, uint32_t epoch,
                                         int64_t expected_step);
