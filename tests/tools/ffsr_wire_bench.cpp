@@ -41,9 +41,7 @@ double us_per_call(long n, F&& f) {
 
 constexpr int64_t kEnd = -99;  // a State for this step ends the skeleton
 
-double now_us() {
-  return std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now().time_since_epoch()).count();
-}
+double now_us() { return ffsr::wall_seconds() * 1e6; }  // the project's steady clock
 
 int skeleton(const std::string& role, const std::string& run_id, const ffsr::wire::StateMsg& state0,
              const ffsr::wire::CommandMsg& command0, const ffsr::Scenario& scenario, long steps, double work_us,
@@ -128,7 +126,7 @@ int skeleton(const std::string& role, const std::string& run_id, const ffsr::wir
   double in_loop_us = 0;  // the physics' own time inside the loop
   auto publish = [&] {
     st.header.step = k;
-    st.header.t_ns = k * 10000000;
+    st.header.t_ns = ffsr::step_time_ns(k, scenario.dt_s);
     if (k == warm_up) t_first = now_us();
     if (k == warm_up + steps) {
       t_last = now_us();
