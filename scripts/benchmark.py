@@ -39,11 +39,22 @@ def sh(args, **kw):
     return subprocess.run(args, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, **kw)
 
 
+def on_cpu(cpu):
+    """The command prefix that pins a process to `cpu` (none for None)."""
+    return ["taskset", "-c", str(cpu)] if cpu is not None else []
+
+
+def start_pong(seconds, env, cpu=None):
+    """A ddsperf pong in the background, given the head start a ping needs to find it."""
+    pong = subprocess.Popen(on_cpu(cpu) + ["ddsperf", "-D", str(seconds), "pong"], env=env, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    time.sleep(0.3)  # a ping started before its pong is there does not ping-pong
+    return pong
+
+
 def ddsperf_round_trip_us(size, seconds, env):
     """Median round trip in us of a reliable ping-pong (ddsperf prints half the round trip)."""
-    pong = subprocess.Popen(["ddsperf", "-D", str(seconds + 2), "pong"], env=env, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL)
-    time.sleep(0.3)
+    pong = start_pong(seconds + 2, env)
     out = sh(["ddsperf", "-D", str(seconds), "ping", "size", str(size)], env=env).stdout
     pong.wait()
     halves = [float(m) for m in re.findall(r"size \d+ mean [\d.]+us min [\d.]+us 50% ([\d.]+)us", out)]
@@ -105,17 +116,14 @@ def cpu_per_step(trace_dir):
 
 def replay(bin_dir, scenario, state_csv, cpu=None):
     """ffsr-plant --replay: its JSON result line."""
-    pre = ["taskset", "-c", str(cpu)] if cpu is not None else []
-    r = sh(pre + [os.path.join(bin_dir, "ffsr-plant"), "--scenario", scenario, "--replay", state_csv])
+    r = sh(on_cpu(cpu) + [os.path.join(bin_dir, "ffsr-plant"), "--scenario", scenario, "--replay", state_csv])
     return json.loads(r.stdout.strip().splitlines()[-1])
 
 
 def replay_beside_pingpong(bin_dir, scenario, state_csv, env, cpu):
     """The replay on CPU 0 while a ddsperf ping and pong exchange 1 KiB samples on CPU `cpu`."""
-    pong = subprocess.Popen(["taskset", "-c", str(cpu), "ddsperf", "-D", "12", "pong"], env=env,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    time.sleep(0.3)  # a ping started before its pong is there does not ping-pong
-    ping = subprocess.Popen(["taskset", "-c", str(cpu), "ddsperf", "-D", "10", "ping", "size", "1024"], env=env,
+    pong = start_pong(12, env, cpu)
+    ping = subprocess.Popen(on_cpu(cpu) + ["ddsperf", "-D", "10", "ping", "size", "1024"], env=env,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     time.sleep(1.5)  # past discovery
     try:
@@ -130,8 +138,7 @@ def skeleton(bin_dir, scenario, env, physics, steps=3000):
     """One skeleton lockstep run: the plant's JSON line (period, work, overhead, us)."""
     exe = os.path.join(bin_dir, "ffsr-wire-bench")
     rid = "skeleton_%d_%d" % (os.getpid(), int(time.time() * 1000) % 100000000)
-    two = os.cpu_count() > 1
-    pin = (lambda c: ["taskset", "-c", str(c)]) if two else (lambda c: [])
+    pin = on_cpu if os.cpu_count() > 1 else (lambda c: [])
     base = [exe, "--scenario", scenario, "--run-id", rid, "--skeleton"]
     others = [subprocess.Popen(["nice", "-n", "19"] + pin(1) + base + ["orchestrator"], env=env,
                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL),
@@ -148,10 +155,8 @@ def skeleton(bin_dir, scenario, env, physics, steps=3000):
 
 def ddsperf_one_way_us(size, seconds, env, ping_cpu, pong_cpu):
     """Median one-way latency with ping and pong pinned to the given CPUs."""
-    pong = subprocess.Popen(["taskset", "-c", str(pong_cpu), "ddsperf", "-D", str(seconds + 2), "pong"], env=env,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    time.sleep(0.3)
-    out = sh(["taskset", "-c", str(ping_cpu), "ddsperf", "-D", str(seconds), "ping", "size", str(size)], env=env).stdout
+    pong = start_pong(seconds + 2, env, pong_cpu)
+    out = sh(on_cpu(ping_cpu) + ["ddsperf", "-D", str(seconds), "ping", "size", str(size)], env=env).stdout
     pong.wait()
     halves = [float(m) for m in re.findall(r"size \d+ mean [\d.]+us min [\d.]+us 50% ([\d.]+)us", out)]
     return statistics.median(halves[1:]) if len(halves) >= 2 else float("nan")
