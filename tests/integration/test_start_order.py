@@ -1,5 +1,6 @@
 """Processes started by hand, in any order and with delays, still meet at step 0 and give
 the same state log as the launcher's run."""
+import json
 import os
 import subprocess
 import time
@@ -16,20 +17,27 @@ ORDERS = {
     "orchestrator_first": [("orchestrator", 0.0), ("plant", 1.0), ("joint_pd", 0.3), ("attitude_pd", 0.8)],
     "plant_last": [("joint_pd", 0.0), ("orchestrator", 0.4), ("attitude_pd", 0.4), ("plant", 1.2)],
 }
+
+
+def start(who, scenario, rid, out, *extra):
+    """One process of a run, started by hand as a user would."""
+    if who == "orchestrator":
+        cmd = ["ffsr-orchestrator", "--out", out]
+    elif who == "plant":
+        cmd = ["ffsr-plant"]
+    else:
+        cmd = ["ffsr-controller", "--id", who]
+    return subprocess.Popen([os.path.join(h.BIN, cmd[0]), "--scenario", scenario, "--run-id", rid] + cmd[1:] + list(extra),
+                            env=h.ENV, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+
+
 for name, order in ORDERS.items():
     rid = h.run_id(name[:6])
     out = os.path.join(d, name)
     procs = {}
     for who, delay in order:
         time.sleep(delay)
-        if who == "orchestrator":
-            cmd = ["ffsr-orchestrator", "--out", out]
-        elif who == "plant":
-            cmd = ["ffsr-plant"]
-        else:
-            cmd = ["ffsr-controller", "--id", who]
-        procs[who] = subprocess.Popen([os.path.join(h.BIN, cmd[0]), "--scenario", scenario, "--run-id", rid] + cmd[1:],
-                                      env=h.ENV, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        procs[who] = start(who, scenario, rid, out)
     code = procs["orchestrator"].wait(timeout=120)
     for who, p in procs.items():
         try:
@@ -46,16 +54,13 @@ for name, order in ORDERS.items():
 # Matching is not delivery: the barrier also waits for a hello on every step stream. A plant that
 # never says hello on its State stream is matched everywhere, yet the run must not start, and the
 # error must say what it waited for.
-import json
 mute = json.load(open(scenario))
 mute["runtime"]["start_timeout_s"] = 3
 mute_path = h.write_scenario(d, "mute", mute)
 rid = h.run_id("mute")
 out = os.path.join(d, "mute")
-procs = {"plant": ["ffsr-plant", "--inject", "mute-hello"], "orchestrator": ["ffsr-orchestrator", "--out", out],
-         "joint_pd": ["ffsr-controller", "--id", "joint_pd"], "attitude_pd": ["ffsr-controller", "--id", "attitude_pd"]}
-procs = {who: subprocess.Popen([os.path.join(h.BIN, cmd[0]), "--scenario", mute_path, "--run-id", rid] + cmd[1:], env=h.ENV,
-                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True) for who, cmd in procs.items()}
+procs = {"plant": start("plant", mute_path, rid, out, "--inject", "mute-hello")}
+procs.update({who: start(who, mute_path, rid, out) for who in ("orchestrator", "joint_pd", "attitude_pd")})
 code = procs["orchestrator"].wait(timeout=60)
 for p in procs.values():
     try:
