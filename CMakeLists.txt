@@ -14,7 +14,12 @@ find_package(Simbody REQUIRED)
 find_package(Eigen3 REQUIRED)
 find_package(nlohmann_json REQUIRED)
 find_package(spdlog REQUIRED)
-find_package(GTest REQUIRED)
+# The test suite (GoogleTest, the integration tests, the tools they use): `bash scripts/setup.sh
+# --tests` turns it on; a run needs none of it (scripts/packages-run.txt has no GoogleTest).
+option(FFSR_BUILD_TESTS "Build the unit tests and the test tools" ON)
+if(FFSR_BUILD_TESTS)
+  find_package(GTest REQUIRED)
+endif()
 
 add_compile_options(-Wall -Wextra -Wno-unused-parameter)
 
@@ -24,5 +29,7 @@ add_subdirectory(plant_server)
 add_subdirectory(controller_clients)
 add_subdirectory(orchestrator)
 
-enable_testing()
-add_subdirectory(tests)
+if(FFSR_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()

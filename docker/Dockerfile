@@ -14,10 +14,10 @@ FROM ${BASE} AS build
 ENV DEBIAN_FRONTEND=noninteractive
 # The shared libraries the base already has (the runtime stage starts from the same base).
 RUN find /usr/lib /lib -name 'lib*.so*' -printf '%f\n' 2>/dev/null | sort -u > /tmp/base-libs.txt
+# What a run needs to build, from the same list as `bash scripts/setup.sh` installs on a host.
+COPY scripts/packages-run.txt /tmp/
 RUN apt-get update \
- && apt-get install -y --no-install-recommends \
-      cmake ninja-build g++ cyclonedds-dev cyclonedds-tools libsimbody-dev libeigen3-dev \
-      nlohmann-json3-dev libspdlog-dev libgtest-dev libgmock-dev \
+ && apt-get install -y --no-install-recommends $(sed -e 's/#.*//' /tmp/packages-run.txt) \
  && rm -rf /var/lib/apt/lists/*
 WORKDIR /opt/ffsr
 # The sources, folder by folder (a new top-level source folder must be added here).
@@ -27,10 +27,8 @@ COPY common common
 COPY plant_server plant_server
 COPY controller_clients controller_clients
 COPY orchestrator orchestrator
-COPY tests tests
-# Only the four programs; the test suite runs on the host. tests/CMakeLists.txt asks for
-# python3, which only the integration tests use: PYTHON3 points at a stand-in.
-RUN cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release -DPYTHON3=/bin/true >/dev/null \
+# Only the four programs; the test suite runs on the host.
+RUN cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release -DFFSR_BUILD_TESTS=OFF >/dev/null \
  && cmake --build build -j"$(nproc)" --target ffsr ffsr-plant ffsr-controller ffsr-orchestrator
 # The runtime libraries: every shared library the programs load that the base lacks (Simbody,
 # LAPACK/BLAS, Cyclone DDS and iceoryx, spdlog, fmt, OpenSSL, ...), copied from the very

@@ -7,8 +7,8 @@
 #   FFSR_BASE_IMAGE   the Debian 12 base. Default: localhost/ffsr-debian:bookworm, made here
 #                     by debootstrap (no registry needed; its tarball is cached). Set it to
 #                     docker.io/library/debian:bookworm-slim where a registry is reachable.
-#   FFSR_DEBIAN_MIRROR          default http://deb.debian.org/debian
-#   FFSR_DEBIAN_SECURITY_MIRROR default http://deb.debian.org/debian-security
+#                     (scripts/container_base.sh; FFSR_DEBIAN_MIRROR and
+#                     FFSR_DEBIAN_SECURITY_MIRROR are read there).
 #   FFSR_IMAGE        the image name (default localhost/ffsr-cosim:latest)
 # apt runs inside the build with the host's network (--network host).
 set -euo pipefail
@@ -18,8 +18,6 @@ cd "$ROOT"
 FFSR_IMAGE="${FFSR_IMAGE:-localhost/ffsr-cosim:latest}"
 LOCAL_BASE=localhost/ffsr-debian:bookworm
 BASE="${FFSR_BASE_IMAGE:-$LOCAL_BASE}"
-MIRROR="${FFSR_DEBIAN_MIRROR:-http://deb.debian.org/debian}"
-SECURITY="${FFSR_DEBIAN_SECURITY_MIRROR:-http://deb.debian.org/debian-security}"
 log() { echo "container_image: $*" >&2; }
 t0=$SECONDS
 
@@ -62,41 +60,7 @@ run_podman() {
   return $rc
 }
 
-if [ "$BASE" = "$LOCAL_BASE" ] && ! podman image exists "$LOCAL_BASE"; then
-  tarball="$FFSR_CONTAINER_CACHE/debian-bookworm-minbase.tar"
-  if [ ! -s "$tarball" ]; then
-    command -v debootstrap >/dev/null || { log "debootstrap is missing (bash scripts/setup.sh installs it)"; exit 1; }
-    rootfs="$FFSR_CONTAINER_CACHE/rootfs.tmp"
-    rm -rf "$rootfs"
-    log "making the Debian 12 base with debootstrap ($MIRROR) ..."
-    debootstrap --variant=minbase bookworm "$rootfs" "$MIRROR" > "$FFSR_CONTAINER_CACHE/debootstrap.log" 2>&1 \
-      || { log "debootstrap failed; see $FFSR_CONTAINER_CACHE/debootstrap.log"; tail -n 20 "$FFSR_CONTAINER_CACHE/debootstrap.log" >&2; exit 1; }
-    # The same suites as a Debian 12 host: release, updates and security.
-    rm -f "$rootfs/etc/apt/sources.list"
-    cat > "$rootfs/etc/apt/sources.list.d/debian.sources" <<EOF
-Types: deb
-URIs: $MIRROR
-Suites: bookworm bookworm-updates
-Components: main
-Signed-By: /usr/share/keyrings/debian-archive-keyring.gpg
-
-Types: deb
-URIs: $SECURITY
-Suites: bookworm-security
-Components: main
-Signed-By: /usr/share/keyrings/debian-archive-keyring.gpg
-EOF
-    # No downloaded packages or package lists in the image; no docs, like debian:*-slim.
-    rm -rf "$rootfs"/var/cache/apt/archives/*.deb "$rootfs"/var/cache/apt/*.bin "$rootfs"/var/lib/apt/lists/* \
-           "$rootfs"/usr/share/doc/* "$rootfs"/usr/share/man/* "$rootfs"/usr/share/locale/*
-    tar --numeric-owner -C "$rootfs" -cf "$tarball.tmp" .
-    mv "$tarball.tmp" "$tarball"
-    rm -rf "$rootfs"
-    log "base made in $((SECONDS - t0)) s"
-  fi
-  podman import --quiet "$tarball" "$LOCAL_BASE" >/dev/null
-  log "base imported ($LOCAL_BASE)"
-fi
+[ "$BASE" != "$LOCAL_BASE" ] || bash scripts/container_base.sh
 
 t1=$SECONDS
 : > "$FFSR_CONTAINER_CACHE/build.log"

@@ -32,7 +32,7 @@ while [ $# -gt 0 ]; do
 done
 [ ${#scenarios[@]} -gt 0 ] || usage
 for tool in podman podman-compose python3; do
-  command -v "$tool" >/dev/null || { echo "container_test: $tool is missing (bash scripts/setup.sh installs it)" >&2; exit 1; }
+  command -v "$tool" >/dev/null || { echo "container_test: $tool is missing (bash scripts/setup.sh --tests installs it)" >&2; exit 1; }
 done
 if [ -n "$host_bin" ] && [ ! -x "$host_bin/ffsr" ]; then
   echo "container_test: --compare-host: no $host_bin/ffsr" >&2; exit 1

@@ -3,6 +3,6 @@
 # that run real processes over real Cyclone DDS.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-bash scripts/setup.sh
+bash scripts/setup.sh --tests
 cd build
 ctest --output-on-failure --timeout 900 "$@"

@@ -49,3 +49,11 @@ if(fastrtps_FOUND AND FASTDDSGEN)
   target_link_libraries(ffsr-fastdds-listener PRIVATE fastrtps fastcdr)
   target_compile_options(ffsr-fastdds-listener PRIVATE -w)
 endif()
+
+# The set-up: every executable of scripts/tools.txt is there after `setup.sh --tests`, and the
+# README's run command passes on a bare Debian 12 (a clean clone of HEAD in a container made
+# by debootstrap; minutes: it installs the run's packages and builds the project there).
+add_test(NAME setup.check_tools COMMAND bash ${CMAKE_SOURCE_DIR}/scripts/check_tools.sh test)
+add_test(NAME setup.fresh_machine COMMAND bash ${CMAKE_SOURCE_DIR}/scripts/fresh_machine_check.sh
+         --out ${CMAKE_BINARY_DIR}/fresh_machine WORKING_DIRECTORY ${CMAKE_SOURCE_DIR})
+set_tests_properties(setup.fresh_machine PROPERTIES TIMEOUT 1800 RUN_SERIAL TRUE)

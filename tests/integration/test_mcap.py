@@ -1,5 +1,5 @@
 """run.mcap, the run's log in the MCAP robotics format, read back by the reference MCAP
-library (@mcap/core, as Foxglove uses it; installed by scripts/setup.sh into .tools/): the
+library (@mcap/core, as Foxglove uses it; installed by scripts/setup.sh --tests into .tools/): the
 file is well formed and indexed, and it holds exactly what the CSV files hold. A run whose
 orchestrator is killed keeps a readable log up to the cut."""
 import json
@@ -14,7 +14,7 @@ d = h.scratch("mcap")
 NODE_PATH = os.path.join(h.ROOT, ".tools", "mcap", "node_modules")
 CHECK = os.path.join(h.ROOT, "tests", "tools", "mcap_check.mjs")
 h.check(os.path.isdir(os.path.join(NODE_PATH, "@mcap", "core")),
-        "the reference MCAP reader is installed (.tools/mcap, by scripts/setup.sh)")
+        "the reference MCAP reader is installed (.tools/mcap, by scripts/setup.sh --tests)")
 
 
 def read_mcap(path):
