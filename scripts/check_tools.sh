@@ -29,7 +29,7 @@ while read -r tool package set _; do
            { echo "check_tools: $tool needs package $package, which scripts/packages-test.txt does not list" >&2; missing=$((missing + 1)); continue; } ;;
   esac
   case "$tool" in
-    py:*) python3 -c "import ${tool#py:}" 2>/dev/null && ok=1 || ok=0 ;;
+    py:*) /usr/bin/python3 -c "import ${tool#py:}" 2>/dev/null && ok=1 || ok=0 ;;  # Debian's python3, which the package serves
     /*) [ -e "$tool" ] && ok=1 || ok=0 ;;
     *) command -v "$tool" >/dev/null 2>&1 && ok=1 || ok=0 ;;
   esac

@@ -91,7 +91,7 @@ for scenario in "${scenarios[@]}"; do
   run_id="ctr_$(printf '%s' "$name" | tr -c 'A-Za-z0-9_' '_')_$$"
   compose_file="$dir/compose.yaml"
   bash scripts/container_compose.sh "$scenario" -o "$compose_file" --results "$dir"
-  services=($(python3 -c 'import sys,yaml; print(" ".join(yaml.safe_load(open(sys.argv[1]))["services"]))' "$compose_file"))
+  services=($(/usr/bin/python3 -c 'import sys,yaml; print(" ".join(yaml.safe_load(open(sys.argv[1]))["services"]))' "$compose_file"))
   t=$SECONDS
   log "[$i/${#scenarios[@]}] $name: ${#services[@]} containers (${services[*]}), run id $run_id"
   project="ffsr_ctr${i}_$$"
