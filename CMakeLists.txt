@@ -28,6 +28,8 @@ add_subdirectory(common)
 add_subdirectory(plant_server)
 add_subdirectory(controller_clients)
 add_subdirectory(orchestrator)
+# The run's overview.png (`ffsr run` calls it from beside itself; a Python script).
+configure_file(scripts/overview_plot.py ${CMAKE_BINARY_DIR}/bin/ffsr-overview COPYONLY)
 
 if(FFSR_BUILD_TESTS)
   enable_testing()

@@ -61,4 +61,4 @@ ENV PATH=/opt/ffsr/build/bin:$PATH \
 # per process, docker/compose.yaml), or the localhost-only configuration (all processes in
 # this one container, e.g. `ffsr run`).
 ENTRYPOINT ["/opt/ffsr/docker/entrypoint.sh"]
-CMD ["ffsr", "run", "configs/pd_reach.json", "--out", "/results/pd_reach"]
+CMD ["ffsr", "run", "configs/pd_reach.json", "--out", "/results/pd_reach", "--no-plot"]

@@ -63,9 +63,11 @@ int run_in_process(const Scenario& scenario, const std::string& scenario_path, c
 
     const PhaseMachine::Decision d = phases.evaluate(k, state.plant);
     const double t = step_time_s(k, scenario.dt_s);
-    if (d.switched)
+    if (d.switched) {
+      phase_log.back().ended_by = d.reason;
       recorder.event({{"kind", "phase"}, {"step", k}, {"t_s", t}, {"from", phase}, {"to", d.next}, {"first_step", k + 1},
                       {"reason", d.reason}});
+    }
     if (d.next == "end") {
       end_detail = "phase " + phase + " " + d.reason;
       break;

@@ -1,11 +1,12 @@
 // ffsr: the launcher and control tool.
-//   ffsr run SCENARIO [--out DIR] [--run-id ID] [--paused] [--debug] [--quiet] [--no-mcap] [--in-process] [--pin-cpus]
+//   ffsr run SCENARIO [--out DIR] [--run-id ID] [--paused] [--debug] [--quiet] [--no-mcap] [--no-plot] [--in-process] [--pin-cpus]
 //   ffsr ctl pause|resume|step N|run-to T|stop|status|assign CH ID [--at-step K]|shadow CH ID|unshadow CH ID [--run ID]
 //   ffsr validate SCENARIO
 #include <fcntl.h>
 #include <sched.h>
 #include <sys/resource.h>
 #include <signal.h>
+#include <sys/ioctl.h>
 #include <sys/stat.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -33,7 +34,7 @@ namespace {
 
 const char* kUsage =
     "usage:\n"
-    "  ffsr run SCENARIO [--out DIR] [--run-id ID] [--paused] [--debug] [--quiet] [--no-mcap] [--in-process]\n"
+    "  ffsr run SCENARIO [--out DIR] [--run-id ID] [--paused] [--debug] [--quiet] [--no-mcap] [--no-plot] [--in-process]\n"
     "           [--pin-cpus]\n"
     "      start every process of the scenario (localhost-only DDS), show progress, write DIR\n"
     "      --pin-cpus: the plant alone on one CPU, the controllers and a low-priority orchestrator\n"
@@ -179,6 +180,46 @@ int cmd_validate(const std::string& path) {
 }
 
 /// Prints the run's summary.json; returns `code` (1 if there is no summary).
+// overview.png of a finished run, drawn by ffsr-overview (scripts/overview_plot.py, beside
+// this program). A run never fails for want of a picture: a missing python3 or matplotlib, or
+// a plot that fails, is said in one line (details in logs/overview.log) and the exit status
+// stays the run's.
+void plot_overview(const std::string& out, bool quiet) {
+  const std::string exe = self_dir() + "/ffsr-overview", log = out + "/logs/overview.log";
+  if (access(exe.c_str(), X_OK) != 0 || access("/usr/bin/python3", X_OK) != 0) {
+    std::cerr << "ffsr: no overview.png: " << (access(exe.c_str(), X_OK) != 0 ? exe : std::string("/usr/bin/python3"))
+              << " is missing (bash scripts/setup.sh installs python3-matplotlib; --no-plot skips this)\n";
+    return;
+  }
+  int status = 0;
+  const pid_t pid = spawn(exe, {out}, log, Placement{});
+  const double until = wall_seconds() + 120;
+  while (waitpid(pid, &status, WNOHANG) == 0) {
+    if (wall_seconds() > until) {
+      kill(pid, SIGKILL);
+      waitpid(pid, &status, 0);
+      break;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  if (WIFEXITED(status) && WEXITSTATUS(status) == 0) {
+    if (!quiet) std::cout << "  overview " << out << "/overview.png\n";
+    return;
+  }
+  std::string why = describe_exit(status);
+  std::ifstream in(log);
+  for (std::string line; std::getline(in, line);)
+    if (!line.empty()) why = line;  // the last line says what went wrong
+  std::cerr << "ffsr: no overview.png (" << why << "; " << log << ")\n";
+}
+
+// What a channel does, for people: the design card's roles.
+std::string channel_role(const std::string& channel) {
+  if (channel == "wheels") return "attitude (wheels)";
+  if (channel == "joints") return "arm (joints)";
+  return channel;
+}
+
 int print_summary(const std::string& out, int code, const std::string& why_missing) {
   std::ifstream in(out + "/summary.json");
   if (!in) {
@@ -190,8 +231,21 @@ int print_summary(const std::string& out, int code, const std::string& why_missi
   std::cout << "ffsr: " << s["end_reason"].get<std::string>() << " (" << s["end_detail"].get<std::string>() << ")\n"
             << "  steps " << s["steps"] << ", simulated " << s["sim_time_s"] << " s in " << s["wall_time_s"]
             << " s wall (real-time factor " << s["real_time_factor"] << ")\n";
-  for (const auto& p : s["phases"])
-    std::cout << "  phase " << p["name"].get<std::string>() << ": steps " << p["first_step"] << "-" << p["last_step"] << "\n";
+  const double dt = s["dt_s"].get<double>();
+  for (const auto& p : s["phases"]) {
+    char span[96];
+    std::snprintf(span, sizeof span, "steps %lld-%lld (t %.3f-%.3f s)", p["first_step"].get<long long>(),
+                  p["last_step"].get<long long>(), p["first_step"].get<double>() * dt, p["last_step"].get<double>() * dt);
+    std::cout << "  phase " << p["name"].get<std::string>() << ": " << span << ", ended by "
+              << p.value("ended_by", std::string("?")) << "\n";
+  }
+  std::map<std::string, std::string> driven;  // channel -> "who steps a-b, ..."
+  for (const auto& a : s["assignments"]) {
+    std::string& line = driven[a["channel"].get<std::string>()];
+    line += (line.empty() ? "" : ", ") + a["controller"].get<std::string>() + " " + std::to_string(a["first_step"].get<long long>()) +
+            "-" + std::to_string(a["last_step"].get<long long>());
+  }
+  for (const auto& [channel, line] : driven) std::cout << "  " << channel_role(channel) << ": " << line << "\n";
   for (const auto& f : s["faults"])
     std::cout << "  fault: " << f["participant"].get<std::string>() << " " << f["kind"].get<std::string>() << " at step "
               << f["step"] << " -> " << f["policy"].get<std::string>() << "\n";
@@ -224,7 +278,10 @@ int cmd_run(const Args& args) {
     if (args.has("paused") || debug || args.has("pin-cpus"))
       throw std::runtime_error("--in-process takes none of --paused, --debug, --pin-cpus");
     if (!quiet) std::cout << "ffsr: run " << run_id << " of " << scenario_path << " in one process -> " << out << "\n";
-    return print_summary(out, run_in_process(scenario, scenario_path, run_id, out, !args.has("no-mcap"), quiet), "in-process run failed");
+    const int code = print_summary(out, run_in_process(scenario, scenario_path, run_id, out, !args.has("no-mcap"), quiet),
+                                   "in-process run failed");
+    if (!args.has("no-plot")) plot_overview(out, quiet);
+    return code;
   }
   const std::string bin = self_dir();
   const std::map<std::string, Placement> placement = args.has("pin-cpus") ? pinned_placement(scenario) : std::map<std::string, Placement>{};
@@ -253,6 +310,7 @@ int cmd_run(const Args& args) {
   wire::Reader<wire::RunStatusMsg> status(domain, wire::Delivery::BestEffort);
   wire::RunStatusMsg last;
   double last_print = 0;
+  std::string shown_phase;
   std::map<std::string, bool> reported;
   bool stopping = false;
   while (true) {
@@ -271,14 +329,29 @@ int cmd_run(const Args& args) {
       kill(children[0].pid, SIGTERM);
     }
     const double now = wall_seconds();
+    if (!quiet && !last.phase.empty() && last.phase != shown_phase) {
+      // A new phase: one lasting line that names who drives each channel.
+      shown_phase = last.phase;
+      std::string who;
+      for (const auto& a : last.assignment) who += (who.empty() ? "" : ", ") + channel_role(a.channel) + " <- " + a.active;
+      std::cout << (tty ? "\r\033[K" : "") << "ffsr: phase " << last.phase << ": " << who << "\n" << std::flush;
+    }
     if (!quiet && now - last_print > (tty ? 0.2 : 2.0) && !last.mode.empty()) {
       last_print = now;
       const double rtf = last.wall_time_s > 0 ? last.sim_time_s / last.wall_time_s : 0;
-      char line[256];
-      std::snprintf(line, sizeof line, "step %8lld  t %8.3f s  phase %-14s  %-8s  real-time factor %6.2f",
-                    static_cast<long long>(last.step), last.sim_time_s, last.phase.c_str(), last.mode.c_str(), rtf);
-      if (tty) std::cout << "\r" << line << std::flush;
-      else std::cout << line << "\n" << std::flush;
+      char head[160];
+      std::snprintf(head, sizeof head, "%s  step %lld  t %.3f s  %s  rtf %.2f", last.phase.c_str(),
+                    static_cast<long long>(last.step), last.sim_time_s, last.mode.c_str(), rtf);
+      std::string line = head;
+      if (!last.guard.empty() && last.mode != "ended") line += "  " + last.guard;
+      if (tty) {
+        winsize ws{};
+        const size_t width = ioctl(1, TIOCGWINSZ, &ws) == 0 && ws.ws_col > 0 ? ws.ws_col : 120;
+        if (line.size() >= width) line.resize(width - 1);  // one line, so that \r rewrites it
+        std::cout << "\r\033[K" << line << std::flush;
+      } else {
+        std::cout << line << "\n" << std::flush;
+      }
     }
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
   }
@@ -288,7 +361,9 @@ int cmd_run(const Args& args) {
   if (tty && !quiet) std::cout << "\n";
 
   int code = WIFEXITED(children[0].status) ? WEXITSTATUS(children[0].status) : 1;
-  return print_summary(out, code, describe_exit(children[0].status));
+  code = print_summary(out, code, describe_exit(children[0].status));
+  if (!args.has("no-plot") && !g_stop_requested) plot_overview(out, quiet);
+  return code;
 }
 
 std::string current_run(const Args& args) {
@@ -337,7 +412,7 @@ int cmd_ctl(const Args& args) {
 
 int main(int argc, char** argv) {
   try {
-    ffsr::Args args(argc, argv, {"paused", "debug", "quiet", "no-mcap", "in-process", "pin-cpus", "help"});
+    ffsr::Args args(argc, argv, {"paused", "debug", "quiet", "no-mcap", "no-plot", "in-process", "pin-cpus", "help"});
     const auto& pos = args.positional();
     if (args.has("help") || pos.empty()) {
       std::cout << ffsr::kUsage;

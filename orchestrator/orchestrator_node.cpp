@@ -223,6 +223,7 @@ void OrchestratorNode::handle_state(wire::StateMsg& state) {
 
   const PhaseMachine::Decision d = phases_.evaluate(k, state.plant);
   if (d.switched) {
+    phase_log_.back().ended_by = d.reason;
     const auto& p = state.plant;
     log_event("phase", k, {{"from", state.phase}, {"to", d.next}, {"first_step", k + 1}, {"reason", d.reason},
                            {"ee_position_m", p.end_effector_position_m}, {"ee_velocity_m_s", p.end_effector_velocity_m_s},
@@ -528,6 +529,7 @@ void OrchestratorNode::publish_status() {
   s.mode = mode_name();
   s.end_reason = end_reason_;
   s.assignment = last_state_.assignment;
+  if (mode_ != Mode::Ended && last_state_step_ >= 0) s.guard = phases_.waiting_for(last_state_step_, last_state_.plant);
   status_writer_.write(s);
 }
 

@@ -165,7 +165,7 @@ def ddsperf_one_way_us(size, seconds, env, ping_cpu, pong_cpu):
 def main():
     p = argparse.ArgumentParser()
     p.add_argument("--bin", default=os.path.join(ROOT, "build", "bin"))
-    p.add_argument("--scenario", default=os.path.join(ROOT, "configs", "default.json"))
+    p.add_argument("--scenario", default=os.path.join(ROOT, "configs", "ch4_setpoint_avsc.json"))
     p.add_argument("--reps", type=int, default=5)
     p.add_argument("--out", default=os.path.join(ROOT, "docs", "performance.md"))
     a = p.parse_args()
@@ -185,7 +185,7 @@ def main():
             trace = os.path.join(work, "trace%d%s" % (rep, flag.replace("--", "_").replace("-", "_")))
             shutil.rmtree(trace, ignore_errors=True)
             os.makedirs(trace)
-            r = sh([os.path.join(a.bin, "ffsr"), "run", a.scenario, "--out", out, "--quiet"] + ([flag] if flag else []),
+            r = sh([os.path.join(a.bin, "ffsr"), "run", a.scenario, "--out", out, "--quiet", "--no-plot"] + ([flag] if flag else []),
                    env=dict(env, FFSR_TRACE=trace))
             s = json.load(open(os.path.join(out, "summary.json")))
             if s["end_reason"] != "completed":
@@ -202,7 +202,7 @@ def main():
         alone.append(b["steps_per_s"])
         alone_parts.append((b["integrate_us_per_step"], b["snapshot_us_per_step"]))
         ip = os.path.join(work, "in_process%d" % rep)
-        sh([os.path.join(a.bin, "ffsr"), "run", a.scenario, "--out", ip, "--quiet", "--in-process"], env=env)
+        sh([os.path.join(a.bin, "ffsr"), "run", a.scenario, "--out", ip, "--quiet", "--no-plot", "--in-process"], env=env)
         si = json.load(open(os.path.join(ip, "summary.json")))
         if si["state_log_sha256"] != s["state_log_sha256"]:
             sys.exit("the in-process run's state log differs from the multi-process run's")

@@ -207,7 +207,7 @@ def main():
     extra_momentum = []  # runs not kept in memory (sweep, calibration grid)
 
     print("set-point (§4.6.1)")
-    base = {"csmc": config("ch4_setpoint_csmc"), "asmc": config("ch4_setpoint_asmc"), "avsc": config("default")}
+    base = {"csmc": config("ch4_setpoint_csmc"), "asmc": config("ch4_setpoint_asmc"), "avsc": config("ch4_setpoint_avsc")}
     for law in LAWS:
         runs["sp", law] = run_scenario(R, "setpoint_" + law, base[law])
     ts = {law: settling_times(runs["sp", law]) for law in LAWS}

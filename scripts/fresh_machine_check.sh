@@ -11,7 +11,8 @@
 #   --ref REF   what to clone (default HEAD: committed work only, as a new user gets it)
 #   FFSR_FRESH_TIMEOUT_S   the limit for the whole run command (default 1500)
 #
-# Exit 0 when run.sh exits 0, the default scenario's summary says `completed` and the set-up
+# Exit 0 when run.sh exits 0, the default scenario's summary says `completed`, overview.png is
+# written, and the set-up
 # installed nothing that only the tests need (podman, debootstrap, Fast DDS, Java, ...). Otherwise
 # it fails loudly with the step that failed (the last "setup: step:" line run.sh printed,
 # or "the run" after set-up) and the tail of the log. DIR/fresh.log holds everything.
@@ -55,7 +56,7 @@ timeout --signal=TERM "$timeout_s" podman run --rm --name "$name" --network host
   -v "$out/src:/root/ffsr-cosim" -v "$apt_cache:/var/cache/apt/archives" -w /root/ffsr-cosim \
   -e HOME=/root -e TERM=dumb localhost/ffsr-debian:bookworm \
   bash -c 'rc=0; bash scripts/run.sh results/default || rc=$?
-           dpkg-query -W -f="\${binary:Package}\n" > results/installed-packages.txt; exit $rc' > "$out/fresh.log" 2>&1 || rc=$?
+           mkdir -p results; dpkg-query -W -f="\${binary:Package}\n" > results/installed-packages.txt; exit $rc' > "$out/fresh.log" 2>&1 || rc=$?
 elapsed=$((SECONDS - t0))
 
 summary="$out/src/results/default/summary.json"
@@ -75,6 +76,7 @@ if [ "$rc" != 0 ] || [ "$end_reason" != completed ]; then
   tail -n 40 "$out/fresh.log" >&2
   fail "run.sh on a fresh Debian 12 (clone of $commit) exit $rc, end_reason $end_reason; step: $failed_step"
 fi
+[ -s "$out/src/results/default/overview.png" ] || fail "step: the run (it completed but wrote no overview.png; see $out/fresh.log)"
 # What only the tests use must not come with a run (scripts/packages-test.txt).
 test_only="$(grep -xE 'podman|podman-compose|debootstrap|libfastrtps.*|fastddsgen|openjdk-.*|default-jre.*|libgtest-dev|nodejs|npm' \
              "$out/src/results/installed-packages.txt" | tr '\n' ' ' || true)"

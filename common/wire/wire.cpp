@@ -357,10 +357,11 @@ template <> struct Traits<RunStatusMsg> {
     c.mode = cstr(m.mode);
     c.end_reason = cstr(m.end_reason);
     c.assignment = to_c(sc, m.assignment);
+    c.guard = cstr(m.guard);
   }
   static void from(const C& c, RunStatusMsg& m) {
     m = RunStatusMsg{str(c.run_id), c.step, c.sim_time_s, c.wall_time_s, str(c.phase), str(c.mode), str(c.end_reason),
-                     from_c(c.assignment)};
+                     from_c(c.assignment), str(c.guard)};
   }
 };
 

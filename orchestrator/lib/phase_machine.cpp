@@ -35,6 +35,30 @@ const char* signal_name(Condition::Signal s) {
 }
 
 
+// How a person reads a guard signal, and its unit (the suffix of the signal's name).
+struct SignalText {
+  const char* what;
+  const char* unit;
+};
+SignalText signal_text(Condition::Signal s) {
+  switch (s) {
+    case Condition::Signal::EeDistance: return {"tip distance to its goal", "m"};
+    case Condition::Signal::EeSpeed: return {"tip speed", "m/s"};
+    case Condition::Signal::BaseRate: return {"base rate", "rad/s"};
+    case Condition::Signal::JointRate: return {"joint rate", "rad/s"};
+    case Condition::Signal::WheelSpeed: return {"wheel speed", "rad/s"};
+    case Condition::Signal::SimTime: return {"time", "s"};
+    case Condition::Signal::PhaseTime: return {"phase time", "s"};
+    case Condition::Signal::EeToGrappleDistance: return {"tip distance to the grapple point", "m"};
+    case Condition::Signal::EeToGrappleSpeed: return {"tip speed relative to the grapple point", "m/s"};
+    case Condition::Signal::ContactForce: return {"contact force", "N"};
+    case Condition::Signal::TargetAttached: return {"target attached", ""};
+    case Condition::Signal::InsertionDepth: return {"insertion depth", "m"};
+    case Condition::Signal::TargetRate: return {"target rate", "rad/s"};
+  }
+  return {"?", ""};
+}
+
 std::array<double, 3> difference(const std::array<double, 3>& a, const std::array<double, 3>& b) {
   return {a[0] - b[0], a[1] - b[1], a[2] - b[2]};
 }
@@ -98,6 +122,27 @@ double condition_signal(const Condition& c, const PlantSnapshot& s, double sim_t
 
 PhaseMachine::PhaseMachine(const Scenario& scenario) : scenario_(scenario), phase_(&scenario.phases.at(0)) {
   held_steps_.assign(phase_->exits.size(), 0);
+}
+
+std::string PhaseMachine::waiting_for(long step, const PlantSnapshot& state) const {
+  if (phase_->exits.empty()) return "";
+  const PhaseExit& exit = phase_->exits.front();
+  const double t = step_time_s(step, scenario_.dt_s);
+  const double phase_t = step_time_s(step - phase_start_, scenario_.dt_s);
+  std::ostringstream out;
+  out.precision(4);
+  out << "-> " << exit.to << ":";
+  const char* sep = " ";
+  for (const auto& c : exit.when) {
+    const SignalText text = signal_text(c.signal);
+    const std::string unit = *text.unit ? std::string(" ") + text.unit : "";
+    out << sep << text.what << " " << condition_signal(c, state, t, phase_t) << unit << " (needs " << (c.below ? "< " : "> ")
+        << c.bound << unit << ")";
+    sep = ", ";
+  }
+  if (!exit.when.empty() && exit.for_steps > 1) out << ", held " << held_steps_[0] << "/" << exit.for_steps << " steps";
+  if (exit.after_s) out << sep << "after " << *exit.after_s << " s (now " << phase_t << " s)";
+  return out.str();
 }
 
 PhaseMachine::Decision PhaseMachine::evaluate(long step, const PlantSnapshot& state) {

@@ -196,13 +196,15 @@ std::string state_csv_row(const wire::StateMsg& state) {
 }
 
 void extend_span(std::vector<StepSpan>& spans, const std::string& name, int64_t k) {
-  if (spans.empty() || spans.back().name != name) spans.push_back({name, k, k});
+  if (spans.empty() || spans.back().name != name) spans.push_back({name, k, k, ""});
   else spans.back().last = k;
 }
 
-nlohmann::json summary_phases(const std::vector<StepSpan>& phases) {
+nlohmann::json summary_phases(const std::vector<StepSpan>& phases, const std::string& run_end) {
   nlohmann::json out = nlohmann::json::array();
-  for (const auto& p : phases) out.push_back({{"name", p.name}, {"first_step", p.first}, {"last_step", p.last}});
+  for (const auto& p : phases)
+    out.push_back({{"name", p.name}, {"first_step", p.first}, {"last_step", p.last},
+                   {"ended_by", p.ended_by.empty() && &p == &phases.back() ? "run end: " + run_end : p.ended_by}});
   return out;
 }
 
@@ -227,7 +229,7 @@ nlohmann::json summary_json(const RunSummary& run) {
                         {"sim_time_s", sim},
                         {"wall_time_s", run.wall_time_s},
                         {"real_time_factor", run.wall_time_s > 0 ? sim / run.wall_time_s : 0.0},
-                        {"phases", summary_phases(*run.phases)},
+                        {"phases", summary_phases(*run.phases, run.end_reason + " (" + run.end_detail + ")")},
                         {"assignments", summary_assignments(*run.assignments)},
                         {"faults", run.faults},
                         {"rejected_samples", run.rejected_samples},

@@ -6,6 +6,7 @@ scratch folder. A test is a plain script: it exits non-zero with a message on fa
 import argparse
 import csv
 import json
+import math
 import os
 import shutil
 import signal
@@ -66,11 +67,13 @@ def ffsr(*args, timeout=120, check=False):
     return p
 
 
-def start_run(scenario_path, out, *extra, tag="run"):
+def start_run(scenario_path, out, *extra, tag="run", quiet=True):
     """Starts `ffsr run` in the background; returns (Popen, run id)."""
     rid = run_id(tag)
-    p = subprocess.Popen([os.path.join(BIN, "ffsr"), "run", scenario_path, "--out", out, "--run-id", rid, "--quiet"]
-                         + list(extra), env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    # No overview.png unless a test asks for it ("--plot"): it costs seconds per run.
+    extra = [x for x in extra if x != "--plot"] if "--plot" in extra else list(extra) + ["--no-plot"]
+    p = subprocess.Popen([os.path.join(BIN, "ffsr"), "run", scenario_path, "--out", out, "--run-id", rid]
+                         + (["--quiet"] if quiet else []) + extra, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     return p, rid
 
 
@@ -120,6 +123,18 @@ def read_state(out):
                 d[n] = v
         data.append(d)
     return names, data
+
+
+def momentum_drift(rows, disturbance=(0.0, 0.0, 0.1)):
+    """max |L - L0 - D t| / max body |L| and max |P - P0| / max body |P| over every step of
+    read_state() rows, D the constant base disturbance torque (the Chapter 5 scenarios' 0.1 N m)."""
+    r0 = rows[0]
+    scale_L = max(r["max_body_L"] for r in rows)
+    scale_P = max(r["max_body_P"] for r in rows)
+    dL = max(math.sqrt(sum((r["L_" + a] - r0["L_" + a] - disturbance[i] * r["t"]) ** 2 for i, a in enumerate("xyz")))
+             for r in rows)
+    dP = max(math.sqrt(sum((r["P_" + a] - r0["P_" + a]) ** 2 for a in "xyz")) for r in rows)
+    return dL / scale_L, dP / scale_P
 
 
 def state_rows(out):

@@ -84,7 +84,7 @@ def fmt(v):
 
 # ---- §4.6.1 set-point: Table 4.3 ----------------------------------------------------------------
 ts = {}
-for law, name in (("csmc", "ch4_setpoint_csmc"), ("asmc", "ch4_setpoint_asmc"), ("avsc", "default")):
+for law, name in (("csmc", "ch4_setpoint_csmc"), ("asmc", "ch4_setpoint_asmc"), ("avsc", "ch4_setpoint_avsc")):
     rows, s, _ = run(name)
     ts[law] = settling_times(rows, s["dt_s"])
     print("  %s settling [s]: %s  (thesis %s)" % (law, fmt(ts[law]), fmt(THESIS[law])))

@@ -1,8 +1,7 @@
 """Chapter 5 over real processes and DDS: Example 1 (capture of a tumbling target), Example 2
 (screw driving at k_delta 200 and 400 N/m), momentum step by step through contact, the rigid
-connection and post-capture, bit-reproducibility, and the full mission (approach, capture,
-rigid connection, post-capture) with event-triggered switches, one process per controller,
-and a controller killed in the capture phase handled by its channel's policy.
+connection and post-capture, bit-reproducibility, and a controller of the full mission killed in the capture phase
+handled by its channel's policy (the mission itself: test_main_job.py).
 
 Every check is a statement of the thesis (spec 05 §8, §9) that this implementation
 reproduces; docs/results-chapter5.md gives the numbers beside the thesis's and says what is
@@ -46,17 +45,6 @@ def at(rows, t):
 
 def yaw_deg(r, prefix="base"):
     return math.degrees(2 * math.atan2(r[prefix + "_qz"], r[prefix + "_qw"]))
-
-
-def momentum_drift(rows, disturbance=(0.0, 0.0, 0.1)):
-    """max |L - L0 - D t| / max body |L| and max |P - P0| / max body |P| over every step."""
-    r0 = rows[0]
-    scale_L = max(r["max_body_L"] for r in rows)
-    scale_P = max(r["max_body_P"] for r in rows)
-    dL = max(math.sqrt(sum((r["L_" + a] - r0["L_" + a] - disturbance[i] * r["t"]) ** 2 for i, a in enumerate("xyz")))
-             for r in rows)
-    dP = max(math.sqrt(sum((r["P_" + a] - r0["P_" + a]) ** 2 for a in "xyz")) for r in rows)
-    return dL / scale_L, dP / scale_P
 
 
 def run(name, scenario, *extra, timeout=600):
@@ -137,7 +125,7 @@ h.check(abs(rows[-1]["target_wz"]) < 1e-3 and all(abs(rows[-1]["joint_rate_%d" %
         "post-capture detumbles: target %.1e rad/s, joints at rest at 15 s" % rows[-1]["target_wz"])
 gap = abs(at(rows, 5.999)["ee_wz"] - at(rows, 5.999)["target_wz"])
 h.check(gap < 5e-3, "a small end-effector/target rate gap at the connection: %.1e rad/s" % gap)
-dL, dP = momentum_drift(rows)
+dL, dP = h.momentum_drift(rows)
 h.check(dL < 1e-8 and dP < 1e-8,
         "momentum of robot + target per step (L - D t): %.1e, %.1e of the largest body momentum" % (dL, dP))
 
@@ -160,7 +148,7 @@ for k, out in ((400, out400), (200, out200)):
         "tip_over": max(r["contact_penetration"] for r in rows2 if r["t"] <= 5.0) - 0.030,
         "stop": abs(r5["joint_rate_4"]) / peak4,
         "peak4": peak4,
-        "drift": momentum_drift(rows2),
+        "drift": h.momentum_drift(rows2),
     }
     h.check(abs(result[k]["h5"] - 0.030) < 1e-4, "k %d: 30 mm insertion at 5 s (%.4f mm)" % (k, 1e3 * result[k]["h5"]))
     h.check(result[k]["stop"] < 0.01 and peak4 > 45,
@@ -182,25 +170,9 @@ h.check(at(rows400, 5.0)["target_wx"] > 1e-4 and abs(rows400[-1]["target_wx"]) <
         % at(rows400, 5.0)["target_wx"])
 
 # ---------------------------------------------------------------------------------------
-# The full mission: Chapter 4 approach (CSMC), capture, rigid connection, post-capture.
-print("Mission")
-outm, sm = run("mission", cfg("ch5_mission.json"))
-events = [e for e in h.read_events(outm) if e["kind"] == "phase"]
-path = [(e["from"], e["to"]) for e in events]
-h.check(path == [("approach", "capture"), ("capture", "rigid_connection"), ("rigid_connection", "post_capture"),
-                 ("post_capture", "end")], "mission phases in order: %s" % path)
-expected = ["ee_to_grapple_distance_m", "contact_force_N", "target_attached", "target_rate_rad_s"]
-h.check(all(e["reason"].startswith("exits[0]:") and sig in e["reason"] for e, sig in zip(events, expected)),
-        "every switch is triggered by its state guard, logged with its values",
-        "\n".join(e["reason"] for e in events))
-ids = ["approach_csmc", "capture_hybrid", "capture_base", "post_capture", "standby_attitude"]
-pids = [sm["participants"].get(i, {}).get("pid") for i in ids]
-h.check(None not in pids and len(set(pids)) == len(ids) and sm["participants"]["plant"]["pid"] not in pids,
-        "each controller is its own process (%s)" % dict(zip(ids, pids)))
-rowsm = read_csv(os.path.join(outm, "state.csv"))
-dL, dP = momentum_drift(rowsm)
-h.check(dL < 1e-8 and dP < 1e-8, "mission momentum per step within %.1e" % max(dL, dP))
-
+# The full mission (approach, capture, rigid connection, post-capture; configs/ch5_mission.json)
+# is the default scenario: tests/integration/test_main_job.py runs it and checks its switches,
+# its processes and its momentum.
 # A controller killed in the capture phase: the wheels channel fails over to its standby.
 killed = scratch_copy(cfg("ch5_mission.json"), "mission_kill",
                       lambda s: s["phases"][3].update(exits=[{"to": "end", "after_s": 2}]))

@@ -20,7 +20,7 @@ def rows(path):
     return lines[0], sorted(l for l in lines[1:] if ",unapplied" not in l)
 
 
-for name in ("default", "pd_reach", "ch4_swap_csmc_to_avsc", "ch4_shadow_asmc", "ch5_ex1_capture"):
+for name in ("ch4_setpoint_avsc", "pd_reach", "ch4_swap_csmc_to_avsc", "ch4_shadow_asmc", "ch5_ex1_capture"):
     scenario = os.path.join(h.ROOT, "configs", name + ".json")
     code_a, a, text_a = h.run(scenario, os.path.join(d, name + "_in_process"), "--in-process", tag="ip")
     code_b, b, text_b = h.run(scenario, os.path.join(d, name + "_processes"), tag="mp")
@@ -46,6 +46,6 @@ for name in ("default", "pd_reach", "ch4_swap_csmc_to_avsc", "ch4_shadow_asmc", 
             % (name, ", ".join(files), extra))
     print("  %s: wall %.2f s in one process, %.2f s as separate processes" % (name, a["wall_time_s"], b["wall_time_s"]))
 
-p = h.ffsr("run", os.path.join(h.ROOT, "configs", "default.json"), "--in-process", "--paused", "--out", os.path.join(d, "refused"))
+p = h.ffsr("run", os.path.join(h.ROOT, "configs", "ch4_setpoint_avsc.json"), "--in-process", "--paused", "--out", os.path.join(d, "refused"))
 h.check(p.returncode != 0 and "--in-process" in p.stderr, "--in-process refuses --paused with a clear error: %s" % p.stderr.strip()[:200])
 h.done()

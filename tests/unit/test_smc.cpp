@@ -558,7 +558,7 @@ TEST(Params, ErrorsNameTheControllerParameter) {
 }
 
 TEST(Params, EveryShippedChapter4ScenarioValidates) {
-  for (const char* f : {"configs/default.json", "configs/ch4_setpoint_csmc.json", "configs/ch4_setpoint_asmc.json",
+  for (const char* f : {"configs/ch4_setpoint_avsc.json", "configs/ch4_setpoint_csmc.json", "configs/ch4_setpoint_asmc.json",
                         "configs/ch4_tracking_csmc.json", "configs/ch4_tracking_asmc.json", "configs/ch4_tracking_avsc.json",
                         "configs/ch4_task_s1_direct.json", "configs/ch4_task_s1_indirect.json",
                         "configs/ch4_task_s2_direct.json", "configs/ch4_task_s2_indirect.json",

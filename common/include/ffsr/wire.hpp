@@ -112,6 +112,7 @@ struct RunStatusMsg {
   std::string mode;
   std::string end_reason;
   Assignment assignment;
+  std::string guard;  // e.g. "-> capture: tip 0.1200 m from the grapple point (needs < 0.002 m)"
 };
 
 /// Reliability of a reader: step traffic is reliable; an observer may ask for

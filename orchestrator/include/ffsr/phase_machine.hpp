@@ -44,6 +44,10 @@ class PhaseMachine {
   /// Evaluates the current phase's exits on State{k}. Call once per step, in order.
   Decision evaluate(long step, const PlantSnapshot& state);
 
+  /// What the current phase's first exit waits for on State{k}, for the progress line: e.g.
+  /// "-> capture: tip 0.1200 m from the grapple point (needs < 0.002 m), ... held 12/50 steps".
+  std::string waiting_for(long step, const PlantSnapshot& state) const;
+
   const std::string& phase() const { return phase_->name; }
   long phase_start_step() const { return phase_start_; }
 

@@ -41,11 +41,13 @@ std::string state_csv_row(const wire::StateMsg& state);
 struct StepSpan {
   std::string name;
   int64_t first = 0, last = 0;
+  std::string ended_by;  // phases: the exit that ended it (the phase event's reason)
 };
 /// Step k under `name`: extends the last span, or starts one if the name changed.
 void extend_span(std::vector<StepSpan>& spans, const std::string& name, int64_t k);
 /// summary.json's `phases` array.
-nlohmann::json summary_phases(const std::vector<StepSpan>& phases);
+/// The last phase without an exit of its own ended with the run: `run_end` says how.
+nlohmann::json summary_phases(const std::vector<StepSpan>& phases, const std::string& run_end);
 /// summary.json's `assignments` array, from the spans of each channel.
 nlohmann::json summary_assignments(const std::map<std::string, std::vector<StepSpan>>& by_channel);
 

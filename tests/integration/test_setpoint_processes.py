@@ -1,5 +1,6 @@
-"""The README's main job: configs/default.json runs to `completed` as separate processes, with
-a state for every step, in under a minute, conserving momentum (no external force or torque).
+"""The Chapter 4 set-point (configs/ch4_setpoint_avsc.json, the default scenario before the mission)
+runs to `completed` as separate processes, with a state for every step, in under a minute,
+conserving momentum (no external force or torque).
 With --pin-cpus each process runs where the launcher put it, and the state log is the same."""
 import math
 import os
@@ -8,11 +9,11 @@ import time
 
 import harness as h
 
-d = h.scratch("default_scenario")
+d = h.scratch("setpoint_processes")
 t0 = time.time()
-code, s, out = h.run(os.path.join(h.ROOT, "configs", "default.json"), os.path.join(d, "run"), tag="dflt")
+code, s, out = h.run(os.path.join(h.ROOT, "configs", "ch4_setpoint_avsc.json"), os.path.join(d, "run"), tag="dflt")
 wall = time.time() - t0
-h.check(code == 0 and s and s["end_reason"] == "completed", "default scenario completes (exit %s)" % code, out)
+h.check(code == 0 and s and s["end_reason"] == "completed", "the set-point scenario completes (exit %s)" % code, out)
 h.check(wall < 60, "it finishes in under a minute here (%.1f s)" % wall)
 names, rows = h.read_state(os.path.join(d, "run"))
 h.check([int(r["step"]) for r in rows] == list(range(s["steps"] + 1)), "a state for every step 0..%d" % s["steps"])
@@ -27,7 +28,7 @@ h.check(dL / scale_L < 1e-8 and dP / scale_P < 1e-8,
 # --pin-cpus: the plant alone on the first CPU, the controller and the orchestrator (nice 19) on
 # the rest; the physics does not move.
 out_p = os.path.join(d, "pinned")
-p, rid = h.start_run(os.path.join(h.ROOT, "configs", "default.json"), out_p, "--paused", "--pin-cpus", tag="pin")
+p, rid = h.start_run(os.path.join(h.ROOT, "configs", "ch4_setpoint_avsc.json"), out_p, "--paused", "--pin-cpus", tag="pin")
 h.wait_until_paused(rid)
 cpus = sorted(os.sched_getaffinity(0))
 placed = {}
