@@ -1,0 +1,383 @@
+// The Chapter 3 science core (deploying.hpp): J(t) against Table 3.1, the environment against
+// closed forms, the wheels, the DC motor and its limits, the unloading law.
+#include "ffsr/deploying.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <limits>
+#include <vector>
+
+
+namespace ffsr::deploying {
+namespace {
+
+// ---------------------------------------------------------------------------------------
+// The model
+// ---------------------------------------------------------------------------------------
+
+TEST(DeployingModel, InertiaExtremaMatchTable31) {
+  const DeployingSatellite sat;
+  double max_xx = 0, max_yy = 0, max_zz = 0, min_xz = 0, min_eig = 1e30, max_offdiag_y = 0, max_xz = -1e30;
+  for (int k = 0; k <= 18000; ++k) {
+    const Eigen::Matrix3d J = sat.inertia_at_angle(k * 0.01 * kDeg);
+    max_xx = std::max(max_xx, J(0, 0));
+    max_yy = std::max(max_yy, J(1, 1));
+    max_zz = std::max(max_zz, J(2, 2));
+    min_xz = std::min(min_xz, J(0, 2));
+    max_xz = std::max(max_xz, J(0, 2));
+    max_offdiag_y = std::max({max_offdiag_y, std::abs(J(0, 1)), std::abs(J(1, 2))});
+    EXPECT_LT((J - J.transpose()).cwiseAbs().maxCoeff(), 1e-9);
+    min_eig = std::min(min_eig, Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(J).eigenvalues()[0]);
+    // (3.42)'s structure: Jxx > |Jxz|, Jzz > |Jxz|.
+    EXPECT_GT(J(0, 0), std::abs(J(0, 2)));
+    EXPECT_GT(J(2, 2), std::abs(J(0, 2)));
+  }
+  const Eigen::Matrix3d T = table_3_1_inertia_bound();
+  std::printf("J extrema: xx %.1f (%.4f %%) yy %.1f (%.4f %%) zz %.1f (%.4f %%) xz %.1f (%.4f %%), min eig %.0f\n", max_xx,
+              100 * (max_xx / T(0, 0) - 1), max_yy, 100 * (max_yy / T(1, 1) - 1), max_zz, 100 * (max_zz / T(2, 2) - 1),
+              min_xz, 100 * (min_xz / T(0, 2) - 1), min_eig);
+  EXPECT_NEAR(max_xx / T(0, 0), 1, 1e-3);
+  EXPECT_NEAR(max_yy / T(1, 1), 1, 1e-3);
+  EXPECT_NEAR(max_zz / T(2, 2), 1, 1e-3);
+  EXPECT_NEAR(min_xz / T(0, 2), 1, 1e-3);
+  EXPECT_LE(max_xz, 1e-9);  // Jxz <= 0 throughout (seed L3154-3172)
+  EXPECT_LT(max_offdiag_y, 1e-9);
+  EXPECT_GT(min_eig, 1.5e4);
+}
+
+TEST(DeployingModel, InertiaAtTheSpecsTabulatedAngles) {
+  const DeployingSatellite sat;
+  // Spec §4.5 table (rounded to 1 kg m^2).
+  const double table[5][5] = {{0, 19017, 21760, 15221, 0},
+                              {45, 25472, 30324, 17329, -4071},
+                              {90, 27860, 43242, 27860, -11198},
+                              {135, 22083, 52947, 43341, -10629},
+                              {180, 18103, 53754, 48128, 0}};
+  for (const auto& row : table) {
+    const Eigen::Matrix3d J = sat.inertia_at_angle(row[0] * kDeg);
+    EXPECT_NEAR(J(0, 0), row[1], 1.0) << row[0];
+    EXPECT_NEAR(J(1, 1), row[2], 1.0) << row[0];
+    EXPECT_NEAR(J(2, 2), row[3], 1.0) << row[0];
+    EXPECT_NEAR(J(0, 2), row[4], 1.0) << row[0];
+  }
+}
+
+TEST(DeployingModel, PrintedNadirOpeningHasTheOppositeJxz) {
+  DeployingSatelliteParams p;
+  p.opening = OpeningSide::Nadir;
+  const DeployingSatellite nadir(p), zenith;
+  for (double deg : {30.0, 90.0, 111.0, 150.0}) {
+    const Eigen::Matrix3d Jn = nadir.inertia_at_angle(deg * kDeg), Jz = zenith.inertia_at_angle(deg * kDeg);
+    EXPECT_GT(Jn(0, 2), 0) << deg;
+    EXPECT_NEAR(Jn(0, 2), -Jz(0, 2), 1e-9) << deg;
+    EXPECT_NEAR((Jn.diagonal() - Jz.diagonal()).norm(), 0, 1e-9) << deg;
+  }
+}
+
+TEST(DeployingModel, ProfileIsSmoothAndRestsAtBothEnds) {
+  const DeployProfile d;
+  EXPECT_EQ(d.at(-1).angle, 0);
+  EXPECT_NEAR(d.at(0).angle, 0, 1e-15);
+  EXPECT_NEAR(d.at(2000).angle, kPi / 2, 1e-12);
+  EXPECT_NEAR(d.at(4000).angle, kPi, 1e-12);
+  EXPECT_NEAR(d.at(5000).angle, kPi, 1e-12);
+  for (double t : {0.0, 4000.0}) {
+    EXPECT_NEAR(d.at(t).rate, 0, 1e-12);
+    EXPECT_NEAR(d.at(t).acceleration, 0, 1e-12);
+  }
+  for (double t : {1.0, 700.0, 2000.0, 3333.0}) {
+    const double e = 1e-3;
+    EXPECT_NEAR(d.at(t).rate, (d.at(t + e).angle - d.at(t - e).angle) / (2 * e), 1e-9);
+    EXPECT_NEAR(d.at(t).acceleration, (d.at(t + e).rate - d.at(t - e).rate) / (2 * e), 1e-11);
+  }
+}
+
+TEST(DeployingModel, InertiaRatesMatchFiniteDifferences) {
+  const DeployingSatellite sat;
+  for (double t : {10.0, 900.0, 2000.0, 3100.0, 3990.0}) {
+    const double e = 1e-2;
+    const InertiaSample s = sat.inertia(t);
+    const Eigen::Matrix3d fd1 = (sat.inertia(t + e).J - sat.inertia(t - e).J) / (2 * e);
+    const Eigen::Matrix3d fd2 = (sat.inertia(t + e).J_dot - sat.inertia(t - e).J_dot) / (2 * e);
+    EXPECT_LT((s.J_dot - fd1).cwiseAbs().maxCoeff(), 1e-6 * (1 + s.J_dot.cwiseAbs().maxCoeff())) << t;
+    EXPECT_LT((s.J_ddot - fd2).cwiseAbs().maxCoeff(), 1e-6 * (1 + s.J_ddot.cwiseAbs().maxCoeff())) << t;
+  }
+  const InertiaRateBounds b = deployment_inertia_rate_bounds(sat);
+  std::printf("J_d = %.2f kg m^2/s, J_dd = %.4f kg m^2/s^2\n", b.J_d, b.J_dd);
+  EXPECT_GT(b.J_d, 0);
+  EXPECT_GT(b.J_dd, 0);
+}
+
+TEST(DeployingModel, CentreOfMassMovesWithTheTrailingHalf) {
+  const DeployingSatellite sat;
+  const DeployingSatelliteParams& p = sat.params();
+  // Stowed: B2 stacked on the zenith side; deployed: side by side along -X (spec §4).
+  EXPECT_LT((sat.inertia(0).cm_from_reference_half - Eigen::Vector3d(0, 0, -p.height_m / 2)).norm(), 1e-12);
+  EXPECT_LT((sat.inertia(4000).cm_from_reference_half - Eigen::Vector3d(-p.length_m / 2, 0, 0)).norm(), 1e-12);
+  // (A.1) as printed (nadir side), away from its 90 deg singularity, equals the rotation form.
+  DeployingSatelliteParams pn;
+  pn.opening = OpeningSide::Nadir;
+  const DeployingSatellite nadir(pn);
+  const double a = p.length_m, b = p.height_m;
+  for (double deg : {20.0, 60.0, 120.0, 170.0}) {
+    const double d = deg * kDeg;
+    const double x = -(a / 2 - (a / 2 - b / 2 * std::tan(d)) * std::cos(d));
+    const double z = b / 2 + b / (2 * std::cos(d)) + (a / 2 - b / 2 * std::tan(d)) * std::sin(d);
+    const Eigen::Vector3d r = nadir.trailing_half_offset(d);
+    EXPECT_NEAR(r.x(), x, 1e-9) << deg;
+    EXPECT_NEAR(r.z(), z, 1e-9) << deg;
+  }
+}
+
+// ---------------------------------------------------------------------------------------
+// Kinematics
+// ---------------------------------------------------------------------------------------
+
+TEST(DeployingKinematics, InitialErrorQuaternionAndEulerRoundTrip) {
+  const Vector4 q0 = quaternion_from_euler_321(Eigen::Vector3d(5, 3, -5) * kDeg);
+  // Spec §8 [DERIVED].
+  EXPECT_NEAR(q0[0], 0.044704, 1e-6);
+  EXPECT_NEAR(q0[1], 0.024225, 1e-6);
+  EXPECT_NEAR(q0[2], -0.044704, 1e-6);
+  EXPECT_NEAR(q0[3], 0.997706, 1e-6);
+  const Eigen::Vector3d back = euler_321_from_rotation(rotation_body_from_orbit(q0)) / kDeg;
+  EXPECT_LT((back - Eigen::Vector3d(5, 3, -5)).norm(), 1e-9);
+  // R_x(phi) R_y(theta) R_z(psi), passive.
+  const auto Rx = [](double a) {
+    Eigen::Matrix3d R;
+    R << 1, 0, 0, 0, std::cos(a), std::sin(a), 0, -std::sin(a), std::cos(a);
+    return R;
+  };
+  const auto Ry = [](double a) {
+    Eigen::Matrix3d R;
+    R << std::cos(a), 0, -std::sin(a), 0, 1, 0, std::sin(a), 0, std::cos(a);
+    return R;
+  };
+  const auto Rz = [](double a) {
+    Eigen::Matrix3d R;
+    R << std::cos(a), std::sin(a), 0, -std::sin(a), std::cos(a), 0, 0, 0, 1;
+    return R;
+  };
+  const Eigen::Matrix3d R = Rx(5 * kDeg) * Ry(3 * kDeg) * Rz(-5 * kDeg);
+  EXPECT_LT((rotation_body_from_orbit(q0) - R).cwiseAbs().maxCoeff(), 1e-12);
+}
+
+TEST(DeployingKinematics, QuaternionRateGivesRdotEqualMinusSkewOmegaR) {
+  const Vector4 q = quaternion_from_euler_321(Eigen::Vector3d(20, -35, 50) * kDeg);
+  const Eigen::Vector3d w(0.01, -0.02, 0.015);
+  const double e = 1e-6;
+  const Vector4 qp = (q + e * quaternion_rate(q, w)).normalized(), qm = (q - e * quaternion_rate(q, w)).normalized();
+  const Eigen::Matrix3d R_dot = (rotation_body_from_orbit(qp) - rotation_body_from_orbit(qm)) / (2 * e);
+  Eigen::Matrix3d S;
+  S << 0, -w.z(), w.y(), w.z(), 0, -w.x(), -w.y(), w.x(), 0;
+  EXPECT_LT((R_dot + S * rotation_body_from_orbit(q)).cwiseAbs().maxCoeff(), 1e-8);
+}
+
+// ---------------------------------------------------------------------------------------
+// Environment
+// ---------------------------------------------------------------------------------------
+
+TEST(DeployingEnvironment, GravityGradientVanishesForANadirPointingPrincipalBody) {
+  const OrbitParams orbit;
+  const Eigen::Matrix3d J = Eigen::Vector3d(2e4, 5e4, 4e4).asDiagonal();
+  EXPECT_LT(gravity_gradient_torque(orbit, Eigen::Matrix3d::Identity(), J).norm(), 1e-15);
+  // Also with the deployed J (Jxz = 0 at 180 deg).
+  EXPECT_LT(gravity_gradient_torque(orbit, Eigen::Matrix3d::Identity(), DeployingSatellite().inertia(4000).J).norm(),
+            1e-12);
+}
+
+TEST(DeployingEnvironment, GravityGradientMatchesThePointMassSumForATiltedBody) {
+  // A cloud of point masses about its own CM: the exact tidal torque sum r x F, with F from
+  // mu/|R + r|^3 and mu = omega_o^2 R^3, is 3 mu/R^3 u x (J u) to O(r/R).
+  const OrbitParams orbit;
+  const double R = orbit.radius_m(), mu = orbit.orbit_rate_rad_s * orbit.orbit_rate_rad_s * R * R * R;
+  std::vector<Eigen::Vector3d> r = {{3, 1, -2}, {-2, 4, 1}, {1, -3, 3}, {-4, -1, -1}, {2, -1, -2}, {0, 2, 4}};
+  std::vector<double> m = {300, 500, 200, 400, 350, 250};
+  Eigen::Vector3d c = Eigen::Vector3d::Zero();
+  double M = 0;
+  for (size_t i = 0; i < r.size(); ++i) c += m[i] * r[i], M += m[i];
+  c /= M;
+  Eigen::Matrix3d J = Eigen::Matrix3d::Zero();
+  for (size_t i = 0; i < r.size(); ++i) {
+    r[i] -= c;
+    J += m[i] * (r[i].squaredNorm() * Eigen::Matrix3d::Identity() - r[i] * r[i].transpose());
+  }
+  const Eigen::Matrix3d R_bo = rotation_body_from_orbit(quaternion_from_euler_321(Eigen::Vector3d(12, -25, 40) * kDeg));
+  const Eigen::Vector3d Rc = R_bo * Eigen::Vector3d(0, 0, -R);  // Earth centre to CM is -nadir
+  Eigen::Vector3d tidal = Eigen::Vector3d::Zero();
+  for (size_t i = 0; i < r.size(); ++i) {
+    const Eigen::Vector3d p = Rc + r[i];
+    tidal += r[i].cross(-mu * m[i] * p / std::pow(p.norm(), 3));
+  }
+  const Eigen::Vector3d tau = gravity_gradient_torque(orbit, R_bo, J);
+  const Eigen::Vector3d o3 = R_bo * Eigen::Vector3d::UnitZ();
+  EXPECT_LT((tau - 3 * mu / (R * R * R) * o3.cross(J * o3)).norm(), 1e-15);
+  EXPECT_LT((tau - tidal).norm(), 1e-5 * tau.norm()) << tau.transpose() << " vs " << tidal.transpose();
+  EXPECT_GT(tau.norm(), 1e-4);
+}
+
+TEST(DeployingEnvironment, AerodynamicTorqueFollowsAppendixA) {
+  const DeployingSatellite sat;
+  const EnvironmentParams env;
+  const Eigen::Matrix3d I = Eigen::Matrix3d::Identity();
+  // Stowed and nadir pointing: two equal +X faces symmetric about the CM.
+  EXPECT_LT(aerodynamic_torque(env, sat, 0, I).norm(), 1e-15);
+  // (A.6)-(A.7) as printed (rho2 with (a/2) sin delta), mirrored to the zenith side, for
+  // delta < 90 deg where every listed face is windward.
+  const DeployingSatelliteParams& p = sat.params();
+  const double a = p.length_m, b = p.height_m, l = p.width_m;
+  const double pressure = env.atmospheric_density_kg_m3 * std::pow(env.orbit.orbital_speed_m_s(), 2);
+  for (double deg : {30.0, 60.0, 85.0, 120.0, 170.0}) {
+    const double d = deg * kDeg, c = std::cos(d), s = std::sin(d);
+    DeployingSatelliteParams pn = p;
+    pn.opening = OpeningSide::Nadir;
+    const Eigen::Vector3d r = DeployingSatellite(pn).trailing_half_offset(d);
+    const double x = r.x(), z = r.z();
+    const Eigen::Vector3d rho1(a / 2 - x / 2, 0, -z / 2), rho2(x / 2 + a / 2 * c, 0, z / 2 + a / 2 * s),
+        rho3(x / 2 + b / 2 * s, 0, z / 2 - b / 2 * c);
+    const double w2 = std::max(0.0, c);  // the clamp past 90 deg
+    const double area = b * l + b * l * w2 + a * l * s;
+    const Eigen::Vector3d Cpa = (b * l * rho1 + b * l * w2 * rho2 + a * l * s * rho3) / area;  // (A.7)
+    const Eigen::Vector3d Fa = -pressure * area * Eigen::Vector3d::UnitX();                   // (A.6)
+    // The zenith geometry is the mirror M = diag(1, 1, -1) of the printed one, and F = M F here:
+    // (M r) x (M F) = det(M) M (r x F) = -M tau.
+    const Eigen::Vector3d expected = -(Eigen::Vector3d(1, 1, -1).asDiagonal() * Cpa.cross(Fa));
+    EXPECT_LT((aerodynamic_torque(env, sat, d, I) - expected).norm(), 1e-12 * (1 + expected.norm())) << deg;
+  }
+  // Small next to the secular gravity-gradient pitch torque (3 w_o^2 |Jxz| ~ 0.045 N m, spec §5.2).
+  const double peak = aerodynamic_torque(env, sat, 90 * kDeg, I).norm();
+  std::printf("aerodynamic torque at 90 deg: %.3e N m\n", peak);
+  EXPECT_GT(peak, 1e-4);
+  EXPECT_LT(peak, 0.1 * 3 * std::pow(env.orbit.orbit_rate_rad_s, 2) * 1.2477e4);
+}
+
+TEST(DeployingEnvironment, GeomagneticFieldMagnitudeAtEquatorAndPole) {
+  const EnvironmentParams env;
+  const double w = env.orbit.orbit_rate_rad_s;
+  // t_o = 0: the ascending node (equator); a quarter orbit later: the highest latitude (83 deg).
+  const double equator = geomagnetic_field_orbit(env, 0).norm();
+  const double pole = geomagnetic_field_orbit(env, kPi / 2 / w).norm();
+  std::printf("|B| equator %.3e T, near pole %.3e T\n", equator, pole);
+  EXPECT_NEAR(equator, 2.46e-5, 0.02 * 2.46e-5);
+  EXPECT_NEAR(pole, 4.89e-5, 0.02 * 4.89e-5);
+  const Eigen::Matrix3d R_bo = rotation_body_from_orbit(quaternion_from_euler_321(Eigen::Vector3d(5, 3, -5) * kDeg));
+  EXPECT_NEAR(geomagnetic_field_body(env, 100, R_bo).norm(), geomagnetic_field_orbit(env, 100).norm(), 1e-18);
+}
+
+// ---------------------------------------------------------------------------------------
+// Actuators
+// ---------------------------------------------------------------------------------------
+
+TEST(DeployingActuators, PyramidAndItsPseudoInverse) {
+  const Matrix34 A = wheel_distribution_matrix({});
+  const Matrix43 P = wheel_pseudo_inverse(A);
+  EXPECT_LT((A * P - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff(), 1e-12);
+  for (int i = 0; i < 4; ++i) EXPECT_NEAR(A.col(i).norm(), 1, 1e-12);
+  Matrix43 closed;  // spec §5.4 [DERIVED], for beta = acos(1/sqrt 3)
+  closed << 1, 1, 1, -1, 1, 1, -1, -1, 1, 1, -1, 1;
+  closed *= std::sqrt(3.0) / 4;
+  EXPECT_LT((P - closed).cwiseAbs().maxCoeff(), 2e-4);  // 54.74 deg is 7e-5 off acos(1/sqrt 3)
+  const double box = deliverable_body_torque_box(P, DcMotorParams{}.stall_torque_Nm());
+  EXPECT_NEAR(box, 0.286 * 4 / (3 * std::sqrt(3.0)), 1e-3);
+}
+
+TEST(DeployingActuators, MotorLimitsAreTable32s) {
+  const DcMotorParams p;
+  EXPECT_NEAR(p.stall_torque_Nm(), 0.2862, 1e-4);
+  EXPECT_NEAR(p.no_load_speed_rad_s(), 387.1, 0.1);
+  const DcMotorDrive motor(p);
+  // A command above stall at rest: V at the limit, torque = stall.
+  DcMotorState x;
+  DcMotorOutput y;
+  for (int k = 0; k < 100; ++k) y = motor.step(x, 1.0, 0.0, 1e-3);
+  EXPECT_TRUE(y.saturated);
+  EXPECT_NEAR(y.voltage_V, 12, 1e-12);
+  EXPECT_NEAR(y.torque_Nm, p.stall_torque_Nm(), 1e-9);
+  // Inside the envelope: the loop tracks the command exactly (integral action), unsaturated.
+  for (int k = 0; k < 100; ++k) y = motor.step(x, 0.1, 150.0, 1e-2);
+  EXPECT_FALSE(y.saturated);
+  EXPECT_NEAR(y.torque_Nm, 0.1, 1e-9);
+  EXPECT_NEAR(y.voltage_V, p.resistance_ohm * 0.1 / p.torque_constant_Nm_A + p.velocity_constant_V_s * 150, 1e-6);
+  // Past it: the torque the back-EMF leaves.
+  for (int k = 0; k < 100; ++k) y = motor.step(x, 0.25, 200.0, 1e-2);
+  EXPECT_TRUE(y.saturated);
+  EXPECT_NEAR(y.torque_Nm, motor.max_torque(200.0), 1e-9);
+}
+
+TEST(DeployingActuators, CurrentLoopHasItsBandwidthAndBackwardEulerAgreesWithFineRk4) {
+  const DcMotorDrive motor;
+  // Fine RK4 of the ODE: at rest (no back-EMF to reject) the pole-zero cancelled loop is first
+  // order, a 0.05 N m step reaches 63 % in 1/(2 pi f_c) = 0.16 ms.
+  DcMotorState x;
+  const double h = 1e-7, cmd = 0.05, speed = 0;
+  double t63 = -1;
+  for (int k = 0; k < 50000; ++k) {
+    const auto add = [](const DcMotorState& a, const DcMotorState& d, double s) {
+      return DcMotorState{a.current_A + s * d.current_A, a.integrator_Nms + s * d.integrator_Nms};
+    };
+    const DcMotorState k1 = motor.derivative(x, cmd, speed), k2 = motor.derivative(add(x, k1, h / 2), cmd, speed),
+                       k3 = motor.derivative(add(x, k2, h / 2), cmd, speed), k4 = motor.derivative(add(x, k3, h), cmd, speed);
+    x.current_A += h / 6 * (k1.current_A + 2 * k2.current_A + 2 * k3.current_A + k4.current_A);
+    x.integrator_Nms += h / 6 * (k1.integrator_Nms + 2 * k2.integrator_Nms + 2 * k3.integrator_Nms + k4.integrator_Nms);
+    if (t63 < 0 && motor.output(x, cmd, speed).torque_Nm >= 0.632 * cmd) t63 = (k + 1) * h;
+  }
+  std::printf("current loop: 63 %% rise in %.3f ms\n", t63 * 1e3);
+  EXPECT_NEAR(t63, 1 / (2 * kPi * 1000), 2e-6);
+  EXPECT_NEAR(motor.output(x, cmd, speed).torque_Nm, cmd, 1e-9);
+  // Backward Euler over the same 5 ms with steps 50x the loop's time constant lands on the same
+  // state (the quasi-static one), and so does a single plant step.
+  for (double dt : {1e-4, 5e-3}) {
+    DcMotorState be;
+    DcMotorOutput y;
+    for (int k = 0; k < std::lround(5e-3 / dt); ++k) y = motor.step(be, cmd, speed, dt);
+    EXPECT_NEAR(y.torque_Nm, cmd, 1e-5) << dt;
+    EXPECT_NEAR(y.voltage_V, motor.output(x, cmd, speed).voltage_V, 1e-3) << dt;
+  }
+}
+
+TEST(DeployingActuators, BackEmfSpeedLimitEmergesFromTheDrive) {
+  // A wheel (J_w = 0.1) driven at a command far above stall: it accelerates along
+  // k_mt (V_max - k_me Omega)/R towards V_max/k_me and never passes it.
+  const DcMotorDrive motor;
+  const double J_w = 0.1, dt = 0.01;
+  DcMotorState x;
+  double speed = 0;
+  for (int k = 0; k < 200000; ++k) speed += motor.step(x, 1.0, speed, dt).torque_Nm / J_w * dt;
+  const double limit = DcMotorParams{}.no_load_speed_rad_s();
+  std::printf("speed after 2000 s at full command: %.2f rad/s (limit %.2f)\n", speed, limit);
+  EXPECT_LT(speed, limit);
+  EXPECT_GT(speed, 0.999 * limit);
+  // Without anti-windup the ACR integrator grows without bound while saturated; with it, it is frozen.
+  DcMotorParams no_aw;
+  no_aw.acr_anti_windup = false;
+  DcMotorState wound, held;
+  for (int k = 0; k < 1000; ++k) {
+    DcMotorDrive(no_aw).step(wound, 1.0, 0.0, dt);
+    motor.step(held, 1.0, 0.0, dt);
+  }
+  EXPECT_GT(wound.integrator_Nms, 1000 * held.integrator_Nms);
+}
+
+TEST(DeployingActuators, UnloadingDipoleIsPerpendicularAndGivesTheProjectedLaw) {
+  MagneticUnloadingParams p;
+  const ReactionWheelParams wheels;
+  const MagneticUnloading law(p, wheels);
+  const Vector4 speed(120, -40, 75, 10);
+  const Eigen::Vector3d B(2e-5, -1e-5, 3.5e-5);
+  const Eigen::Vector3d M = law.dipole(speed, B), dH = law.excess_momentum(speed);
+  EXPECT_NEAR(M.dot(B), 0, 1e-12 * M.norm() * B.norm());
+  // (3.17): tau_u = -(K_M/|B|^2) [|B|^2 dH - B (B.dH)].
+  const Eigen::Vector3d expected = -p.gain / B.squaredNorm() * (B.squaredNorm() * dH - B * B.dot(dH));
+  EXPECT_LT((magnetorquer_torque(M, B) - expected).norm(), 1e-12 * expected.norm());
+  EXPECT_LT((dH - wheel_distribution_matrix({}) * (0.1 * speed)).norm(), 1e-12);
+  // The limit scales the whole dipole.
+  p.dipole_limit_A_m2 = 0.5 * M.cwiseAbs().maxCoeff();
+  const Eigen::Vector3d Ml = MagneticUnloading(p, wheels).dipole(speed, B);
+  EXPECT_NEAR(Ml.cwiseAbs().maxCoeff(), p.dipole_limit_A_m2, 1e-12);
+  EXPECT_LT((Ml - 0.5 * M).norm(), 1e-12 * M.norm());
+}
+
+}  // namespace
+}  // namespace ffsr::deploying
