@@ -1,12 +1,11 @@
 // The Chapter 3 science core (deploying.hpp): J(t) against Table 3.1, the environment against
-// closed forms, the wheels, the DC motor and its limits, the unloading law.
+// closed forms, the wheels, the DC motor and its limits, the unloading law, the laws' algebra.
 #include "ffsr/deploying.hpp"
 
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <cstdio>
-#include <limits>
 #include <vector>
 
 
@@ -377,6 +376,67 @@ TEST(DeployingActuators, UnloadingDipoleIsPerpendicularAndGivesTheProjectedLaw) 
   const Eigen::Vector3d Ml = MagneticUnloading(p, wheels).dipole(speed, B);
   EXPECT_NEAR(Ml.cwiseAbs().maxCoeff(), p.dipole_limit_A_m2, 1e-12);
   EXPECT_LT((Ml - 0.5 * M).norm(), 1e-12 * M.norm());
+}
+
+// ---------------------------------------------------------------------------------------
+// The laws' algebra
+// ---------------------------------------------------------------------------------------
+
+AttitudeMeasurement at(double t, const Eigen::Vector3d& euler_deg, const Eigen::Vector3d& omega_ob) {
+  AttitudeMeasurement m;
+  m.time_s = t;
+  m.q = quaternion_from_euler_321(euler_deg * kDeg);
+  m.omega_ob = omega_ob;
+  m.deploy_angle_rad = DeployProfile{}.at(t).angle;
+  return m;
+}
+
+TEST(DeployingControllers, PrintedSqc2sGainIsARelayAndTheMarginReadingIsContinuous) {
+  const AttitudeControlParams common;
+  Sqc2sParams printed;
+  printed.gain = Sqc2sGain::Printed;
+  Sqc2s relay(common, printed), margin(common, Sqc2sParams{});
+  // Straddle s_x = 0 from both sides: the printed law jumps by >= 2 ||Psi||, the margin law does not.
+  for (double sign : {1.0, -1.0}) {
+    AttitudeCommand a, b;
+    const AttitudeMeasurement m = at(0, Eigen::Vector3d(0, 0, 0), Eigen::Vector3d(sign * 1e-9, 0, 0));
+    relay.reset();
+    margin.reset();
+    relay.compute(m, a);
+    margin.compute(m, b);
+    EXPECT_NEAR(a.body_torque_demand.x(), -sign * a.bound, 0.01 * a.bound);
+    EXPECT_LT(std::abs(b.body_torque_demand.x()), 1e-3 * b.bound);
+  }
+}
+
+TEST(DeployingControllers, TwistingIntegratorStopsAtTheDeliverableBox) {
+  AttitudeControlParams common;
+  TwistingSmc clamped(common, TwistingParams{});
+  TwistingParams none;
+  none.anti_windup = TwistingAntiWindup::None;
+  TwistingSmc wound(common, none);
+  AttitudeCommand c;
+  // A constant error: v keeps one sign.
+  for (int k = 0; k < 2000; ++k) {
+    const AttitudeMeasurement m = at(0.1 * k, Eigen::Vector3d(5, 3, -5), Eigen::Vector3d::Zero());
+    clamped.compute(m, c);
+    wound.compute(m, c);
+  }
+  EXPECT_NEAR(clamped.integrator_limit(), 0.2203, 1e-3);
+  EXPECT_NEAR(clamped.integrator().cwiseAbs().maxCoeff(), clamped.integrator_limit(), 1e-12);
+  EXPECT_GT(wound.integrator().cwiseAbs().maxCoeff(), 10 * clamped.integrator_limit());
+}
+
+TEST(DeployingControllers, TimeVaryingInertiaBoundHasItsSurplusOnlyDuringTheDeployment) {
+  TwistingParams tv;
+  tv.inertia = TwistingInertia::TimeVarying;
+  const TwistingSmc c(AttitudeControlParams{}, tv);
+  const DeployingSatellite sat;
+  for (double t : {0.0, 4000.0, 5000.0})
+    EXPECT_LT((c.inertia_estimate(t, sat.inertia(t).angle) - sat.inertia(t).J).norm(), 1e-9) << t;
+  const Eigen::Matrix3d mid = c.inertia_estimate(2000, sat.inertia(2000).angle), J = sat.inertia(2000).J;
+  EXPECT_GT(mid(1, 1), J(1, 1));
+  EXPECT_LT(mid(0, 2), J(0, 2));  // the surplus grows |Jxz|
 }
 
 }  // namespace
