@@ -1,13 +1,16 @@
 // The Chapter 3 science core (deploying.hpp): J(t) against Table 3.1, the environment against
-// closed forms, the wheels, the DC motor and its limits, the unloading law, the laws' algebra.
+// closed forms, the wheels, the DC motor and its limits, the unloading law, the laws' algebra,
+// and closed-loop runs of (a)-(e) on the reference plant of deploying_reference_sim.hpp.
 #include "ffsr/deploying.hpp"
 
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <cstdio>
+#include <limits>
 #include <vector>
 
+#include "deploying_reference_sim.hpp"
 
 namespace ffsr::deploying {
 namespace {
@@ -437,6 +440,225 @@ TEST(DeployingControllers, TimeVaryingInertiaBoundHasItsSurplusOnlyDuringTheDepl
   const Eigen::Matrix3d mid = c.inertia_estimate(2000, sat.inertia(2000).angle), J = sat.inertia(2000).J;
   EXPECT_GT(mid(1, 1), J(1, 1));
   EXPECT_LT(mid(0, 2), J(0, 2));  // the surplus grows |Jxz|
+}
+
+// ---------------------------------------------------------------------------------------
+// Closed loop on the reference plant
+// ---------------------------------------------------------------------------------------
+
+using testing::ReferencePlantOptions;
+using testing::ReferenceRun;
+using testing::simulate;
+
+/// The figures of merit of one run, printed for the record (docs/results-chapter3.md).
+struct Merits {
+  double settle = 0;     // s, all |Euler errors| < 0.1 deg from then on (spec §9)
+  double energy = 0;     // J, electrical, four wheels
+  double sign_changes = 0;  // per wheel per second, second half of the run
+  double variation = 0;  // total variation of tau_wc per wheel per second, second half, N m/s
+  double late_error_deg = 0;  // max |Euler error| over the last 100 s
+  double peak_H = 0, peak_M = 0;  // max |H_i| (N m s), max |M_i| (A m^2)
+  double saturated = 0;  // fraction of plant steps with a wheel at +-12 V
+};
+
+Merits merits(const char* name, const ReferenceRun& r, double J_w, double plant_step = 0.01) {
+  Merits m;
+  m.settle = r.settling_time(0.1 * kDeg);
+  m.energy = r.total_energy();
+  m.sign_changes = r.sign_change_rate(r.t.back() / 2);
+  m.variation = r.torque_variation_rate(r.t.back() / 2);
+  m.late_error_deg = r.max_abs_euler_after(r.t.back() - 100) / kDeg;
+  for (size_t k = 0; k < r.t.size(); ++k) {
+    m.peak_H = std::max(m.peak_H, J_w * r.wheel_speed[k].cwiseAbs().maxCoeff());
+    m.peak_M = std::max(m.peak_M, r.dipole[k].cwiseAbs().maxCoeff());
+  }
+  m.saturated = r.saturated_steps * plant_step / r.t.back();
+  std::printf("%-22s settle %7.1f s  energy %9.0f J  sign changes %6.3f /s  TV %.2e N m/s  late |err| %.4f deg  "
+              "peak |H_i| %5.2f N m s  peak |M_i| %4.0f A m^2  saturated %4.1f %%\n",
+              name, m.settle, m.energy, m.sign_changes, m.variation, m.late_error_deg, m.peak_H, m.peak_M,
+              100 * m.saturated);
+  return m;
+}
+
+constexpr double kSmallDeltaBar = 0.005, kLargeDeltaBar = 5.0;  // N m (docs/results-chapter3.md, Decisions)
+
+/// The laws of runs (a)-(e) of §3.6 (seed L3551-3565) with the decided defaults.
+struct Section36Laws {
+  const AttitudeControlParams common;
+  ConventionalSmc a{common};
+  TwistingSmc b{common, TwistingParams{}};
+  TwistingSmc c{common, [] {
+                  TwistingParams p;
+                  p.inertia = TwistingInertia::TimeVarying;
+                  return p;
+                }()};
+  Sqc2s d{common, sqc2s(kSmallDeltaBar)};
+  Sqc2s e{common, sqc2s(kLargeDeltaBar)};
+  AttitudeController* law[5] = {&a, &b, &c, &d, &e};
+  static constexpr const char* kName[5] = {"(a) SMC", "(b) CIMSMC", "(c) TVIMSMC", "(d) SQC2S dbar 0.005",
+                                           "(e) SQC2S dbar 5"};
+  static Sqc2sParams sqc2s(double delta_bar) {
+    Sqc2sParams p;
+    p.delta_bar.setConstant(delta_bar);
+    return p;
+  }
+};
+
+/// The five runs from [5, 3, -5] deg, 600 s of the deployment at 10 Hz, computed once for the suite.
+class DeployingClosedLoop : public ::testing::Test {
+ public:
+  static constexpr double kHorizon = 600;
+  struct Runs {
+    Merits smc, cimsmc, tvimsmc, sqc_small, sqc_large;
+  };
+
+ protected:
+  static const Runs& runs() {
+    static const Runs r = [] {
+      ReferencePlantOptions o;
+      o.duration_s = kHorizon;
+      Section36Laws laws;
+      Merits m[5];
+      for (int i = 0; i < 5; ++i) m[i] = merits(Section36Laws::kName[i], simulate(*laws.law[i], o), 0.1);
+      return Runs{m[0], m[1], m[2], m[3], m[4]};
+    }();
+    return r;
+  }
+};
+
+TEST_F(DeployingClosedLoop, SmcAndCimsmcBothReachSteadyState) {  // R2
+  EXPECT_LT(runs().smc.settle, kHorizon - 100);
+  EXPECT_LT(runs().cimsmc.settle, kHorizon - 100);
+  EXPECT_LT(runs().smc.late_error_deg, 0.01);
+  EXPECT_LT(runs().cimsmc.late_error_deg, 0.01);
+}
+
+TEST_F(DeployingClosedLoop, SmcChattersAndCimsmcIsSmooth) {  // R3
+  EXPECT_GT(runs().smc.sign_changes, 2 * runs().cimsmc.sign_changes);
+  EXPECT_GT(runs().smc.sign_changes, 9.0);  // a sign change nearly every 0.1 s sample
+  EXPECT_GT(runs().smc.variation, 20 * runs().cimsmc.variation);
+}
+
+TEST_F(DeployingClosedLoop, SmcUsesMuchMoreEnergy) {  // R4
+  EXPECT_GT(runs().smc.energy, 2 * runs().cimsmc.energy);
+}
+
+TEST_F(DeployingClosedLoop, CimsmcAndTvimsmcDoNotDifferSignificantly) {  // R5
+  EXPECT_NEAR(runs().tvimsmc.settle / runs().cimsmc.settle, 1, 0.1);
+  EXPECT_NEAR(runs().tvimsmc.energy / runs().cimsmc.energy, 1, 0.1);
+  EXPECT_LT(runs().tvimsmc.late_error_deg, 0.01);
+}
+
+TEST_F(DeployingClosedLoop, SmallerDeltaBarSqc2sIsSmoothButSlowerThanCimsmcAtComparableEnergy) {  // R7, R10
+  EXPECT_GT(runs().sqc_small.settle, runs().cimsmc.settle);
+  EXPECT_LT(runs().sqc_small.sign_changes, 0.01 * runs().smc.sign_changes);
+  EXPECT_LT(runs().sqc_small.variation, runs().cimsmc.variation);
+  EXPECT_NEAR(runs().sqc_small.energy / runs().cimsmc.energy, 1, 0.25);
+}
+
+TEST_F(DeployingClosedLoop, LargerDeltaBarSqc2sIsFasterButChattersAndUsesMoreEnergy) {  // R8, R11
+  EXPECT_LT(runs().sqc_large.settle, runs().sqc_small.settle);
+  EXPECT_LE(runs().sqc_large.settle, 1.1 * runs().cimsmc.settle);
+  EXPECT_GT(runs().sqc_large.sign_changes, 100 * runs().sqc_small.sign_changes);
+  EXPECT_GT(runs().sqc_large.sign_changes, 2 * runs().cimsmc.sign_changes);
+  EXPECT_GT(runs().sqc_large.energy, 1.2 * runs().cimsmc.energy);
+}
+
+TEST_F(DeployingClosedLoop, WheelMomentumStaysWithinThirtyNms) {  // R1, the momentum half
+  for (const Merits* m : {&runs().smc, &runs().cimsmc, &runs().tvimsmc, &runs().sqc_small, &runs().sqc_large})
+    EXPECT_LE(m->peak_H, 30);
+}
+
+TEST(DeployingClosedLoopVariants, TwistingWindsUpWithoutTheClampAndDeltaFBarelyMatters) {  // §13.1, R9
+  ReferencePlantOptions o;
+  o.duration_s = DeployingClosedLoop::kHorizon;
+  const AttitudeControlParams common;
+  TwistingParams none;
+  none.anti_windup = TwistingAntiWindup::None;
+  TwistingSmc wound(common, none);
+  const Merits w = merits("CIMSMC no anti-windup", simulate(wound, o), 0.1);
+  EXPECT_EQ(w.settle, std::numeric_limits<double>::infinity());
+  EXPECT_GT(w.late_error_deg, 1.0);
+  EXPECT_GT(w.saturated, 0.9);
+  double settle[2];
+  const double delta_f[2] = {0.001, 0.1};
+  for (int i = 0; i < 2; ++i) {
+    TwistingParams p;
+    p.delta_f.setConstant(delta_f[i]);
+    TwistingSmc c(common, p);
+    settle[i] = merits(i == 0 ? "CIMSMC delta_f 0.001" : "CIMSMC delta_f 0.1", simulate(c, o), 0.1).settle;
+  }
+  EXPECT_NEAR(settle[0] / settle[1], 1, 0.1);
+}
+
+TEST_F(DeployingClosedLoop, PrintedSqc2sGainChattersLikeSmcWhateverDeltaBar) {  // §13.2
+  ReferencePlantOptions o;
+  o.duration_s = kHorizon;
+  const AttitudeControlParams common;
+  for (double delta_bar : {kSmallDeltaBar, 0.2}) {
+    Sqc2sParams p;
+    p.gain = Sqc2sGain::Printed;
+    p.delta_bar.setConstant(delta_bar);
+    Sqc2s c(common, p);
+    const Merits m = merits(delta_bar < 0.1 ? "SQC2S (3.48) dbar 0.005" : "SQC2S (3.48) dbar 0.2", simulate(c, o), 0.1);
+    EXPECT_GT(m.sign_changes, 0.9 * runs().smc.sign_changes);
+    EXPECT_NEAR(m.energy / runs().smc.energy, 1, 0.1);
+  }
+}
+
+TEST(DeployingClosedLoopVariants, LiteralMotorInertiaSpeedSaturatesTheWheels) {  // §11.1, §13.4
+  ReferencePlantOptions o;
+  o.duration_s = DeployingClosedLoop::kHorizon;
+  o.wheels.spin_inertia_kgm2 = DcMotorParams{}.inertia_kgm2;
+  AttitudeControlParams common;
+  common.wheels = o.wheels;
+  TwistingSmc c(common, TwistingParams{});
+  const Merits m = merits("CIMSMC J_w = J_m", simulate(c, o), o.wheels.spin_inertia_kgm2);
+  const double cap = o.wheels.spin_inertia_kgm2 * DcMotorParams{}.no_load_speed_rad_s();  // 1.42 N m s
+  EXPECT_LE(m.peak_H, cap);
+  EXPECT_GT(m.peak_H, 0.99 * cap);
+  EXPECT_EQ(m.settle, std::numeric_limits<double>::infinity());
+}
+
+TEST(DeployingClosedLoopVariants, BodyAndWheelMomentumIsConservedOverTheDeployment) {
+  // No environment and no magnetorquers: the inertial J w + A_w h is constant while J(t) deploys
+  // 0 -> 180 deg and CIMSMC slews the body with the wheels.
+  ReferencePlantOptions o;
+  o.duration_s = 4000;
+  o.gravity_gradient = o.aerodynamics = o.magnetic_unloading = false;
+  TwistingSmc c(AttitudeControlParams{}, TwistingParams{});
+  const ReferenceRun r = simulate(c, o);
+  const double drift = r.momentum_drift();
+  double peak_h = 0;
+  for (const Vector4& w : r.wheel_speed) peak_h = std::max(peak_h, 0.1 * w.cwiseAbs().maxCoeff());
+  std::printf("momentum |H| = %.4f N m s, largest relative drift over 4000 s: %.2e (peak wheel |H_i| %.2f N m s)\n",
+              r.inertial_momentum.front().norm(), drift, peak_h);
+  EXPECT_LT(drift, 1e-8);
+  EXPECT_GT(peak_h, 1.0);  // the wheels did exchange momentum with the body
+}
+
+// The whole 0-4000 s deployment of (a)-(e), for docs/results-chapter3.md (about 15 s; run with
+// --gtest_also_run_disabled_tests): R1 over the whole run and after the slew, the disturbance
+// the bounds of AttitudeControlParams must cover.
+TEST(DeployingClosedLoopVariants, DISABLED_FullDeploymentForTheRecord) {
+  ReferencePlantOptions o;
+  o.duration_s = 4000;
+  Section36Laws laws;
+  for (int i = 0; i < 5; ++i) {
+    const ReferenceRun r = simulate(*laws.law[i], o);
+    merits(Section36Laws::kName[i], r, 0.1);
+    double H = 0, M = 0, D = 0, D_rate = 0;
+    for (size_t k = 0; k < r.t.size(); ++k) {
+      D = std::max(D, r.disturbance[k].norm());
+      if (k > 0) D_rate = std::max(D_rate, (r.disturbance[k] - r.disturbance[k - 1]).norm() / (r.t[k] - r.t[k - 1]));
+      if (r.t[k] < 500) continue;
+      H = std::max(H, 0.1 * r.wheel_speed[k].cwiseAbs().maxCoeff());
+      M = std::max(M, r.dipole[k].cwiseAbs().maxCoeff());
+    }
+    std::printf("    t >= 500 s: peak |H_i| %.2f N m s, peak |M_i| %.0f A m^2, max |err| %.4f deg; "
+                "whole run: max |D| %.4f N m, max |D'| %.2e N m/s\n",
+                H, M, r.max_abs_euler_after(500) / kDeg, D, D_rate);
+  }
 }
 
 }  // namespace
