@@ -661,5 +661,31 @@ TEST(DeployingClosedLoopVariants, DISABLED_FullDeploymentForTheRecord) {
   }
 }
 
+// The sweeps behind the decisions on the clamp (spec §13.1) and on dbar (§13.2), 600 s each, and
+// CIMSMC and SMC at 100 Hz (§13.8), for docs/results-chapter3.md (--gtest_also_run_disabled_tests).
+TEST(DeployingClosedLoopVariants, DISABLED_SweepsForTheRecord) {
+  ReferencePlantOptions o;
+  o.duration_s = DeployingClosedLoop::kHorizon;
+  const AttitudeControlParams common;
+  char name[64];
+  for (double limit : {0.1, 0.3, 0.45, 0.66}) {
+    TwistingParams p;
+    p.integrator_limit_Nm = limit;
+    TwistingSmc c(common, p);
+    std::snprintf(name, sizeof name, "CIMSMC clamp %.2f N m", limit);
+    merits(name, simulate(c, o), 0.1);
+  }
+  for (double delta_bar : {0.02, 0.2, 1.0, 20.0, 100.0}) {
+    Sqc2s c(common, Section36Laws::sqc2s(delta_bar));
+    std::snprintf(name, sizeof name, "SQC2S dbar %g", delta_bar);
+    merits(name, simulate(c, o), 0.1);
+  }
+  o.control_period_s = 0.01;
+  Section36Laws laws;
+  merits("(a) SMC at 100 Hz", simulate(laws.a, o), 0.1);
+  merits("(b) CIMSMC at 100 Hz", simulate(laws.b, o), 0.1);
+  merits("(e) SQC2S at 100 Hz", simulate(laws.e, o), 0.1);
+}
+
 }  // namespace
 }  // namespace ffsr::deploying
