@@ -45,7 +45,7 @@ int run_in_process(const Scenario& scenario, const std::string& scenario_path, c
   std::map<std::string, std::vector<StepSpan>> assignment_log;
 
   const double started = wall_seconds();
-  std::string phase = scenario.phases.front().name, end_detail;
+  std::string phase = scenario.phases.front().name, end_reason = "completed", end_detail;
   wire::Assignment assignment = assignment_for(phase, 0);
   std::map<std::string, std::vector<double>> torques;
   for (const auto& ch : known_channels())
@@ -72,6 +72,11 @@ int run_in_process(const Scenario& scenario, const std::string& scenario_path, c
     }
     if (t >= scenario.max_time_s - 0.5 * scenario.dt_s) {
       end_detail = "max_time_s reached";
+      break;
+    }
+    if (auto e = recorder.io_error()) {  // the record is incomplete from here on
+      end_reason = "error";
+      end_detail = e->message;
       break;
     }
     // Every controller taking part answers State{k} (the last state of the run gets no
@@ -109,9 +114,9 @@ int run_in_process(const Scenario& scenario, const std::string& scenario_path, c
       std::cout << "step " << k + 1 << "  t " << step_time_s(k + 1, scenario.dt_s) << " s  phase " << phase << "\r" << std::flush;
   }
   const double wall = wall_seconds() - started;
-  recorder.event({{"kind", "end"}, {"step", k}, {"t_s", step_time_s(k, scenario.dt_s)}, {"end_reason", "completed"},
+  recorder.event({{"kind", "end"}, {"step", k}, {"t_s", step_time_s(k, scenario.dt_s)}, {"end_reason", end_reason},
                   {"detail", end_detail}});
-  RunSummary run{run_id, scenario.name, scenario_path, "completed", end_detail};
+  RunSummary run{run_id, scenario.name, scenario_path, end_reason, end_detail};
   run.steps = k;
   run.states_recorded = k + 1;
   run.dt_s = scenario.dt_s;
@@ -120,10 +125,9 @@ int run_in_process(const Scenario& scenario, const std::string& scenario_path, c
   run.assignments = &assignment_log;
   json s = summary_json(run);
   s["mode"] = "in-process";
-  s["state_log_sha256"] = recorder.finish_state_log();
-  recorder.write_summary(s);
+  s = recorder.finish(s, started);
   if (!quiet) std::cout << "\n";
-  return 0;
+  return s["end_reason"] == "completed" ? 0 : 1;
 }
 
 }  // namespace ffsr

@@ -435,6 +435,13 @@ void OrchestratorNode::fault(const std::string& participant, const std::string& 
 // ---------------------------------------------------------------- housekeeping
 
 void OrchestratorNode::tick(double now) {
+  if (mode_ != Mode::Ended) {
+    if (auto e = recorder_.io_error()) {  // the record is incomplete from here on: stop at once
+      log_event("io_error", last_state_step_, {{"path", e->path}, {"error", e->cause}});
+      finish("error", e->message);
+      return;
+    }
+  }
   if (mode_ == Mode::Waiting) {
     if (now - last_hello_s_ >= 0.01) {  // the loop ticks every 2 ms
       wire::GrantMsg hello;             // step -1 and no next phase: not the start grant
@@ -502,10 +509,6 @@ void OrchestratorNode::tick(double now) {
     }
   }
   if (now - last_status_s_ > 0.1) publish_status();
-  if (now - last_flush_s_ > 0.2) {
-    recorder_.flush();
-    last_flush_s_ = now;
-  }
 }
 
 void OrchestratorNode::log_event(const std::string& kind, int64_t step, json fields) {
@@ -668,12 +671,18 @@ void OrchestratorNode::finish(const std::string& reason, const std::string& deta
   steps_.clear();
   log_event("end", last_state_step_, {{"end_reason", reason}, {"detail", detail}});
   publish_status();
-  json s = summary();
-  s["state_log_sha256"] = recorder_.finish_state_log();
-  recorder_.flush();
-  recorder_.write_summary(s);
-  if (reason == "completed") spdlog::info("orchestrator: completed: {}", detail);
-  else spdlog::error("orchestrator: run ended {}: {}", reason, detail);
+  try {
+    // A write that failed while the files were closed makes the run `error` after all.
+    const json written = recorder_.finish(summary(), started_s_ > 0 ? started_s_ : created_s_);
+    end_reason_ = written["end_reason"].get<std::string>();
+    end_detail_ = written["end_detail"].get<std::string>();
+  } catch (const std::exception& e) {
+    end_reason_ = "error";
+    end_detail_ = e.what();
+  }
+  if (end_reason_ != reason) publish_status();
+  if (end_reason_ == "completed") spdlog::info("orchestrator: completed: {}", end_detail_);
+  else spdlog::error("orchestrator: run ended {}: {}", end_reason_, end_detail_);
 }
 
 int OrchestratorNode::run() {

@@ -135,7 +135,7 @@ class OrchestratorNode {
   nlohmann::json faults_ = nlohmann::json::array();
   long rejected_ = 0;
   std::string end_reason_, end_detail_;
-  double last_status_s_ = 0, last_flush_s_ = 0;
+  double last_status_s_ = 0;
 };
 
 }  // namespace ffsr

@@ -1,7 +1,5 @@
 #include "ffsr/mcap_writer.hpp"
 
-#include <cerrno>
-#include <cstring>
 #include <stdexcept>
 
 namespace ffsr {
@@ -27,10 +25,9 @@ void str(std::string& out, const std::string& s) {  // String and Bytes: uint32 
 
 }  // namespace
 
-McapWriter::McapWriter(const std::string& path, const std::string& profile, const std::string& library) {
-  file_ = std::fopen(path.c_str(), "wb");
-  if (!file_) throw std::runtime_error("cannot write " + path + ": " + std::strerror(errno));
-  std::fwrite(kMagic, 1, sizeof kMagic, file_);
+McapWriter::McapWriter(const std::string& path, const std::string& profile, const std::string& library) : file_(path) {
+  if (file_.failed()) throw std::runtime_error(file_.error());
+  file_.append(std::string_view(kMagic, sizeof kMagic));
   offset_ = sizeof kMagic;
   std::string body;
   str(body, profile);
@@ -41,12 +38,13 @@ McapWriter::McapWriter(const std::string& path, const std::string& profile, cons
 McapWriter::~McapWriter() { close(); }
 
 void McapWriter::record(uint8_t opcode, const std::string& body) {
-  std::string head;
-  u8(head, opcode);
-  u64(head, body.size());
-  std::fwrite(head.data(), 1, head.size(), file_);
-  std::fwrite(body.data(), 1, body.size(), file_);
-  offset_ += head.size() + body.size();
+  std::string r;
+  r.reserve(9 + body.size());
+  u8(r, opcode);
+  u64(r, body.size());
+  r += body;
+  file_.append(r);  // one row: a reader never finds half a record
+  offset_ += r.size();
 }
 
 std::string McapWriter::schema_body(const Schema& s) const {
@@ -88,7 +86,7 @@ uint16_t McapWriter::add_channel(uint16_t schema_id, const std::string& topic, c
 }
 
 void McapWriter::message(uint16_t channel_id, uint64_t log_time_ns, uint64_t publish_time_ns, const std::string& data) {
-  if (!file_) return;
+  if (closed_) return;
   uint64_t& count = channel_count_[channel_id];
   std::string b;
   u16(b, channel_id);
@@ -102,12 +100,11 @@ void McapWriter::message(uint16_t channel_id, uint64_t log_time_ns, uint64_t pub
   ++message_count_;
 }
 
-void McapWriter::flush() {
-  if (file_) std::fflush(file_);
-}
+void McapWriter::flush() { file_.flush(); }
 
 void McapWriter::close() {
-  if (!file_) return;
+  if (closed_) return;
+  closed_ = true;
   std::string end;
   u32(end, 0);  // data section CRC: not computed
   record(kDataEnd, end);
@@ -157,9 +154,8 @@ void McapWriter::close() {
   u64(footer, offsets_start);
   u32(footer, 0);  // summary CRC: not computed
   record(kFooter, footer);
-  std::fwrite(kMagic, 1, sizeof kMagic, file_);
-  std::fclose(file_);
-  file_ = nullptr;
+  file_.append(std::string_view(kMagic, sizeof kMagic));
+  file_.close();
 }
 
 }  // namespace ffsr

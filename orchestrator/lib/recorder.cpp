@@ -1,4 +1,5 @@
 #include "ffsr/recorder.hpp"
+#include "ffsr/cli.hpp"
 #include "ffsr/protocol.hpp"
 
 #include <sys/resource.h>
@@ -10,8 +11,8 @@
 #include <cerrno>
 #include <charconv>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
-#include <fstream>
 #include <stdexcept>
 
 namespace ffsr {
@@ -28,9 +29,10 @@ void make_dirs(const std::string& path) {
   }
 }
 
-std::FILE* open_file(const std::string& path) {
-  std::FILE* f = std::fopen(path.c_str(), "w");
-  if (!f) throw std::runtime_error("cannot write " + path + ": " + std::strerror(errno));
+/// A results file the run cannot go without: one that cannot be created stops it at the start.
+std::unique_ptr<RowFile> open_file(const std::string& path) {
+  auto f = std::make_unique<RowFile>(path);
+  if (f->failed()) throw std::runtime_error(f->error());
   return f;
 }
 
@@ -232,19 +234,22 @@ nlohmann::json summary_json(const RunSummary& run) {
                         {"faults", run.faults},
                         {"rejected_samples", run.rejected_samples},
                         {"participants", run.participants},
-                        {"state_log_sha256", ""}};
+                        {"state_log_sha256", ""},
+                        {"io_error", nullptr}};
 }
 
 Recorder::Recorder(const std::string& dir, const Scenario& scenario, bool mcap)
     : dir_(dir), width_joints_(scenario.robot.links.size()), width_wheels_(scenario.robot.wheels.size()) {
   make_dirs(dir);
+  remove_stale(dir + "/summary.json");
+  reserve_file(dir + "/summary.json", kSummaryReserveBytes);
   state_ = open_file(dir + "/state.csv");
+  state_->hash_into(&state_hash_);  // the hash of what reaches the disk, whole rows only
   commands_ = open_file(dir + "/commands.csv");
   events_ = open_file(dir + "/events.jsonl");
   std::string header = state_csv_header(scenario.robot);
   if (scenario.target) header.insert(header.size() - 1, kTargetColumns);
-  std::fputs(header.c_str(), state_);
-  state_hash_.update(header);
+  state_->append(header);
   std::vector<std::string> units;
   split_header(header, state_names_, units);
   if (mcap) {
@@ -270,7 +275,7 @@ Recorder::Recorder(const std::string& dir, const Scenario& scenario, bool mcap)
   const size_t width = std::max(width_joints_, width_wheels_);
   std::string ch = "t {s},step {1},controller {id},role {name},channel {name}";
   columns(ch, "value_", width, "N m");
-  std::fputs((ch + "\n").c_str(), commands_);
+  commands_->append(ch + "\n");
   worker_ = std::thread([this] { work(); });
 }
 
@@ -281,16 +286,14 @@ Recorder::~Recorder() {
   }
   wake_.notify_one();
   worker_.join();  // writes what is still queued first
-  if (mcap_) mcap_->close();  // summary section and footer, after the last event
-  for (std::FILE* f : {state_, commands_, events_})
-    if (f) std::fclose(f);
-  for (auto& [id, d] : diagnostics_) std::fclose(d.file);
+  write_out(true);
 }
 
 void Recorder::post(std::function<void()> job) {
   bool wake;
   {
     std::lock_guard<std::mutex> lock(mu_);
+    if (finished_) return;  // after the summary: not part of the run's record
     queue_.push_back(std::move(job));
     wake = queue_.size() >= kWakeBatch;
   }
@@ -306,14 +309,22 @@ void Recorder::work() {
     // Woken by a full batch, a drain or the close, else every kWakePeriod: a wake-up per
     // queued row would cost the loop's core two context switches per row.
     wake_.wait_for(lock, kWakePeriod, [this] { return closing_ || draining_ || queue_.size() >= kWakeBatch; });
-    while (!queue_.empty()) {
-      auto job = std::move(queue_.front());
-      queue_.pop_front();
-      busy_ = true;
+    // The flush is due also while the queue never empties (a run in one process outpaces
+    // this thread): rows reach the files, and a full disk is found, on time.
+    for (;;) {
+      const bool flush_due = wall_seconds() - last_flush_s_ >= kFlushPeriodS || buffer_full();
+      if (queue_.empty() && !flush_due) break;
+      std::function<void()> job;
+      if (!queue_.empty()) {
+        job = std::move(queue_.front());
+        queue_.pop_front();
+      }
+      busy_ = true;  // a drain waits for the flush too
       lock.unlock();
       try {
-        job();
-      } catch (const std::exception& e) {  // e.g. a diagnostics file that cannot be created
+        if (job) job();
+        if (flush_due) write_out(false);
+      } catch (const std::exception& e) {
         std::fprintf(stderr, "ffsr recorder: %s\n", e.what());
       }
       lock.lock();
@@ -350,21 +361,17 @@ void Recorder::diagnostics(const wire::CommandMsg& command, const std::string& r
 void Recorder::event(const nlohmann::json& event) {
   const double t_s = event.contains("t_s") && event["t_s"].is_number() ? event["t_s"].get<double>() : 0.0;
   post([this, line = event.dump() + "\n", t_s] {
-    std::fputs(line.c_str(), events_);
-    std::fflush(events_);
+    events_->append(line);
+    events_->flush();
+    note(*events_);
     const uint64_t t = log_time_ns(t_s);
     if (mcap_) mcap_->message(mcap_events_, t, t, line.substr(0, line.size() - 1));
   });
 }
 
-void Recorder::flush() {
-  post([this] { flush_files(); });
-}
-
 void Recorder::write_state(const wire::StateMsg& state) {
   const std::string row = state_csv_row(state);
-  std::fputs(row.c_str(), state_);
-  state_hash_.update(row);
+  state_->append(row);
   const auto t = static_cast<uint64_t>(std::max<int64_t>(0, state.header.t_ns));
   if (mcap_) mcap_->message(mcap_state_, t, t, json_from_row(state_names_, row, "phase"));
 }
@@ -376,7 +383,7 @@ void Recorder::write_command(const wire::CommandMsg& command, const std::string&
     r += command.header.writer_id + "," + role + "," + ch.channel;
     for (double v : ch.values) num(r, v);
     r += "\n";
-    std::fputs(r.c_str(), commands_);
+    commands_->append(r);
     nlohmann::json m = {{"step", command.header.step}, {"controller", command.header.writer_id}, {"role", role},
                         {"channel", ch.channel}, {"values", ch.values}};
     const uint64_t t = log_time_ns(t_s);
@@ -387,13 +394,14 @@ void Recorder::write_command(const wire::CommandMsg& command, const std::string&
 void Recorder::write_diagnostics(const wire::CommandMsg& command, const std::string& role, double t_s) {
   DiagnosticsFile& d = diagnostics_[command.header.writer_id];
   if (!d.file) {
-    d.file = open_file(dir_ + "/diagnostics_" + command.header.writer_id + ".csv");
+    d.file = std::make_unique<RowFile>(dir_ + "/diagnostics_" + command.header.writer_id + ".csv");
+    note(*d.file);  // one that cannot be created is a failed write like any other
     std::string header = "t {s},step {1},role {name}";
     for (const auto& [name, value] : command.diagnostics) {
       d.names.push_back(name);
       header += "," + name;
     }
-    std::fputs((header + "\n").c_str(), d.file);
+    d.file->append(header + "\n");
     if (mcap_) {
       std::vector<std::string> units;
       split_header(header, d.columns, units);
@@ -410,38 +418,72 @@ void Recorder::write_diagnostics(const wire::CommandMsg& command, const std::str
     if (it == command.diagnostics.end()) r += ",";
     else num(r, it->second);
   }
-  std::fputs((r + "\n").c_str(), d.file);
+  d.file->append(r + "\n");
   if (!mcap_) return;
   const uint64_t t = log_time_ns(t_s);
   mcap_->message(d.mcap_channel, t, t, json_from_row(d.columns, r, "role"));
 }
 
-void Recorder::flush_files() {
-  if (mcap_) mcap_->flush();
-  for (std::FILE* f : {state_, commands_, events_})
-    if (f) std::fflush(f);
-  for (auto& [id, d] : diagnostics_) std::fflush(d.file);
+void Recorder::note(const RowFile& file) {
+  if (!file.failed() || failed_) return;
+  std::lock_guard<std::mutex> lock(error_mu_);
+  error_ = IoError{file.path(), file.cause(), file.error(), wall_seconds()};
+  failed_ = true;
 }
 
-std::string Recorder::finish_state_log() {
-  drain();
-  if (state_) {
-    std::fclose(state_);
-    state_ = nullptr;
-    digest_ = state_hash_.hex_digest();
+bool Recorder::buffer_full() const {
+  for (const auto* f : {&state_, &events_, &commands_})
+    if (*f && (*f)->buffered() >= kFlushBytes) return true;
+  for (const auto& [id, d] : diagnostics_)
+    if (d.file->buffered() >= kFlushBytes) return true;
+  return mcap_ && mcap_->file().buffered() >= kFlushBytes;
+}
+
+// The state log first and run.mcap (a copy of the rest) last: on a disk that is filling, the
+// files written first keep the most.
+void Recorder::write_out(bool close) {
+  last_flush_s_ = wall_seconds();
+  auto out = [&](RowFile& f) {
+    if (close) f.close();
+    else f.flush();
+    note(f);
+  };
+  for (auto* f : {&state_, &events_, &commands_})
+    if (*f) out(**f);
+  for (auto& [id, d] : diagnostics_) out(*d.file);
+  if (mcap_) {
+    if (close) mcap_->close();  // summary section and footer, after the last event
+    else mcap_->flush();
+    note(mcap_->file());
   }
-  return digest_;
+  if (close && digest_.empty()) digest_ = state_hash_.hex_digest();
 }
 
-void Recorder::write_summary(const nlohmann::json& summary) {
-  drain();
-  flush_files();
-  const std::string tmp = dir_ + "/summary.json.tmp";
+std::optional<IoError> Recorder::io_error() const {
+  if (!failed_) return std::nullopt;
+  std::lock_guard<std::mutex> lock(error_mu_);
+  return error_;
+}
+
+nlohmann::json Recorder::finish(nlohmann::json summary, double started_s) {
   {
-    std::ofstream out(tmp);
-    out << summary.dump(2) << "\n";
+    std::lock_guard<std::mutex> lock(mu_);
+    finished_ = true;  // rows that come later are not part of the run's record
+    queue_.push_back([this] { write_out(true); });
   }
-  std::rename(tmp.c_str(), (dir_ + "/summary.json").c_str());
+  drain();
+  summary["state_log_sha256"] = digest_;
+  summary["states_recorded"] = state_->rows_written() > 0 ? state_->rows_written() - 1 : 0;  // the header is no state
+  if (auto e = io_error()) {
+    summary["io_error"] = {{"path", e->path}, {"error", e->cause}, {"wall_time_s", e->wall_s - started_s}};
+    if (summary["end_reason"] != "error") {
+      summary["end_detail"] = e->message + " (the run had ended " + summary["end_reason"].get<std::string>() + ": " +
+                              summary["end_detail"].get<std::string>() + ")";
+      summary["end_reason"] = "error";
+    }
+  }
+  write_file_atomically(dir_ + "/summary.json", summary.dump(2) + "\n");
+  return summary;
 }
 
 }  // namespace ffsr

@@ -3,21 +3,23 @@
 //
 // Records are written unchunked, in arrival order; close() adds a summary section (schemas,
 // channels, statistics) with the summary offsets, so indexed readers can list the file's
-// contents without scanning it. A file cut short by a crash still holds every record up to
-// the cut, readable by a streaming reader.
+// contents without scanning it. Records reach the file whole (RowFile), so a file cut short by
+// a crash or a full disk holds every record up to the cut, readable by a streaming reader.
 #pragma once
 
 #include <cstdint>
-#include <cstdio>
 #include <map>
 #include <string>
 #include <vector>
+
+#include "ffsr/results_io.hpp"
 
 namespace ffsr {
 
 class McapWriter {
  public:
-  /// Opens `path` and writes the magic and the Header record.
+  /// Opens `path` and writes the magic and the Header record; throws std::runtime_error naming
+  /// the file and the cause if it cannot be created.
   McapWriter(const std::string& path, const std::string& profile, const std::string& library);
   ~McapWriter();
   McapWriter(const McapWriter&) = delete;
@@ -33,6 +35,8 @@ class McapWriter {
   void flush();
   /// Writes DataEnd, the summary section and the footer, and closes the file. Idempotent.
   void close();
+  /// The file, for its write errors.
+  const RowFile& file() const { return file_; }
 
  private:
   struct Schema {
@@ -48,7 +52,8 @@ class McapWriter {
   std::string schema_body(const Schema& s) const;
   std::string channel_body(const Channel& c) const;
 
-  std::FILE* file_ = nullptr;
+  RowFile file_;
+  bool closed_ = false;
   uint64_t offset_ = 0;
   std::vector<Schema> schemas_;
   std::vector<Channel> channels_;

@@ -1,22 +1,25 @@
 // The results folder of a run: state.csv (one row per step, `name {unit}` header),
 // commands.csv, diagnostics_<controller>.csv, events.jsonl, summary.json, and run.mcap (the
 // same state, commands, diagnostics and events as JSON messages in the MCAP robotics log
-// format, for Foxglove, PlotJuggler or the mcap tools). Rows are flushed often, so a run that dies
-// keeps its recording up to the last step.
+// format, for Foxglove, PlotJuggler or the mcap tools). Rows reach the files whole and at least
+// every 0.2 s (RowFile), so a run that dies keeps its recording up to the last flush, and a
+// reader never finds half a row. A write that fails (a full disk, EIO) is io_error(): the run
+// must end, and summary.json, for which space is reserved at the start, says why.
 //
 // The recorder is an observer and must not slow the loop: the calls below only queue a
 // copy; one low-priority thread formats, hashes and writes, in call order. Drain points
-// (finish_state_log, write_summary, the destructor) wait for the queue to empty.
+// (drain, finish, the destructor) wait for the queue to empty.
 #pragma once
 
+#include <atomic>
 #include <chrono>
 #include <condition_variable>
-#include <cstdio>
 #include <deque>
 #include <functional>
 #include <map>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <string>
 #include <thread>
 #include <vector>
@@ -25,6 +28,7 @@
 
 #include "ffsr/mcap_writer.hpp"
 #include "ffsr/plant_state.hpp"
+#include "ffsr/results_io.hpp"
 #include "ffsr/scenario.hpp"
 #include "ffsr/sha256.hpp"
 #include "ffsr/wire.hpp"
@@ -61,11 +65,26 @@ struct RunSummary {
   long rejected_samples = 0;
   nlohmann::json participants = nlohmann::json::object();
 };
-/// summary.json, with `state_log_sha256` empty until the state log is closed.
+/// summary.json, with `state_log_sha256` empty until the state log is closed and `io_error`
+/// null.
 nlohmann::json summary_json(const RunSummary& run);
+
+/// Space kept for summary.json from the start of a run (a summary is a few kB), so that it
+/// can still be written when the disk has filled (Recorder, and the launcher's summary of a
+/// dead orchestrator).
+constexpr size_t kSummaryReserveBytes = 64 * 1024;
+
+/// A write to a results file that failed.
+struct IoError {
+  std::string path, cause;  // cause: the error's own text, e.g. "No space left on device"
+  std::string message;      // "cannot write PATH: CAUSE"
+  double wall_s = 0;        // wall_seconds() when it failed
+};
 
 class Recorder {
  public:
+  /// Creates the folder and its files and reserves summary.json's space; throws
+  /// std::runtime_error naming the file and the cause.
   Recorder(const std::string& dir, const Scenario& scenario, bool mcap = true);
   ~Recorder();
   Recorder(const Recorder&) = delete;
@@ -77,13 +96,20 @@ class Recorder {
   /// The command's diagnostics, one row in diagnostics_<controller>.csv (columns fixed by
   /// the first command of that controller).
   void diagnostics(const wire::CommandMsg& command, const std::string& role, double t_s);
+  /// One line of events.jsonl, written out at once.
   void event(const nlohmann::json& event);
-  void flush();
-  /// Waits until every queued row is written.
+  /// Waits until every queued row is formatted (not necessarily written out).
   void drain();
-  /// Closes state.csv and returns its SHA-256.
-  std::string finish_state_log();
-  void write_summary(const nlohmann::json& summary);
+  /// The first write to a results file that failed: the recording is incomplete from there
+  /// on, so the run should end `error`. Cheap: callable every step.
+  std::optional<IoError> io_error() const;
+  /// Ends the recording: writes out and closes every file, then replaces summary.json with
+  /// `summary` plus `state_log_sha256` (of state.csv as it is on disk), `states_recorded` (its
+  /// rows) and `io_error` (the first failed write, wall_time_s counted from `started_s`). A
+  /// failed write makes the run `error` whatever its own end: its record is incomplete. Later
+  /// rows are dropped. Returns what it wrote; throws std::runtime_error if summary.json
+  /// cannot be written.
+  nlohmann::json finish(nlohmann::json summary, double started_s);
   const std::string& dir() const { return dir_; }
 
  private:
@@ -92,14 +118,17 @@ class Recorder {
   void write_state(const wire::StateMsg& state);
   void write_command(const wire::CommandMsg& command, const std::string& role, double t_s);
   void write_diagnostics(const wire::CommandMsg& command, const std::string& role, double t_s);
-  void flush_files();
+  /// Hands every buffered row to its file, and closes them all if `close` (worker thread).
+  void write_out(bool close);
+  /// A file holds kFlushBytes or more for the next flush (worker thread).
+  bool buffer_full() const;
+  /// Keeps the first failure of `file`, if it has failed (worker thread).
+  void note(const RowFile& file);
 
   std::string dir_;
-  std::FILE* state_ = nullptr;
-  std::FILE* commands_ = nullptr;
-  std::FILE* events_ = nullptr;
+  std::unique_ptr<RowFile> state_, commands_, events_;
   struct DiagnosticsFile {
-    std::FILE* file = nullptr;
+    std::unique_ptr<RowFile> file;
     std::vector<std::string> names;    // the diagnostics' names, with their units
     std::vector<std::string> columns;  // every column's name without its unit (run.mcap keys)
     uint16_t mcap_channel = 0;
@@ -114,10 +143,16 @@ class Recorder {
 
   static constexpr size_t kWakeBatch = 256;
   static constexpr std::chrono::milliseconds kWakePeriod{20};
+  static constexpr double kFlushPeriodS = 0.2;  // rows reach the files at least this often
+  static constexpr size_t kFlushBytes = 1 << 20;  // and sooner, for a fast run's buffers
+  double last_flush_s_ = 0;                     // worker thread
   std::mutex mu_;
   std::condition_variable wake_, idle_;
   std::deque<std::function<void()>> queue_;
-  bool busy_ = false, closing_ = false, draining_ = false;
+  bool busy_ = false, closing_ = false, draining_ = false, finished_ = false;
+  mutable std::mutex error_mu_;
+  std::optional<IoError> error_;
+  std::atomic<bool> failed_{false};
   std::thread worker_;  // last: starts once everything above exists
 };
 
