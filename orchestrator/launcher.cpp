@@ -24,6 +24,8 @@
 #include "ffsr/cli.hpp"
 #include "ffsr/controller.hpp"
 #include "ffsr/protocol.hpp"
+#include "ffsr/recovery.hpp"
+#include "ffsr/results_io.hpp"
 #include "ffsr/scenario.hpp"
 #include "ffsr/wire.hpp"
 #include "in_process.hpp"
@@ -151,8 +153,29 @@ void reap(std::vector<Child>& children) {
 
 std::string describe_exit(int status) {
   if (WIFEXITED(status)) return "exit status " + std::to_string(WEXITSTATUS(status));
-  if (WIFSIGNALED(status)) return std::string("killed by signal ") + strsignal(WTERMSIG(status));
+  if (WIFSIGNALED(status)) {
+    const char* name = sigabbrev_np(WTERMSIG(status));
+    return "killed by signal " + std::to_string(WTERMSIG(status)) + (name ? std::string(" (SIG") + name + ")" : "");
+  }
   return "unknown";
+}
+
+/// `ffsr run`'s exit status for a summary's end_reason.
+int exit_status_of(const std::string& end_reason) {
+  if (end_reason == "completed") return 0;
+  if (end_reason == "fault") return 2;
+  if (end_reason == "stopped") return 3;
+  return 1;
+}
+
+/// The orchestrator's own last words (main's "ffsr-orchestrator: ..." line), if its log has them.
+std::string last_error_of(const std::string& log_path) {
+  const std::string prefix = "ffsr-orchestrator: ";
+  std::ifstream in(log_path);
+  std::string line, last;
+  while (std::getline(in, line))
+    if (line.rfind(prefix, 0) == 0) last = line.substr(prefix.size());
+  return last;
 }
 
 /// Sends `sig` to every running child, then waits up to `wait_s` for them to exit.
@@ -178,15 +201,21 @@ int cmd_validate(const std::string& path) {
   return 0;
 }
 
-/// Prints the run's summary.json; returns `code` (1 if there is no summary).
+/// Prints the run's summary.json; returns the exit status its end_reason gives (`code`, or 1,
+/// if there is no summary to read).
 int print_summary(const std::string& out, int code, const std::string& why_missing) {
-  std::ifstream in(out + "/summary.json");
+  const std::string path = out + "/summary.json";
+  std::ifstream in(path);
   if (!in) {
     std::cerr << "ffsr: the orchestrator left no summary (" << why_missing << "); see " << out
               << "/logs/orchestrator.log\n";
     return code ? code : 1;
   }
-  nlohmann::json s = nlohmann::json::parse(in);
+  const nlohmann::json s = nlohmann::json::parse(in, nullptr, false);
+  if (!s.is_object()) {
+    std::cerr << "ffsr: " << path << " is not a JSON object (" << why_missing << "); see " << out << "/logs/orchestrator.log\n";
+    return code ? code : 1;
+  }
   std::cout << "ffsr: " << s["end_reason"].get<std::string>() << " (" << s["end_detail"].get<std::string>() << ")\n"
             << "  steps " << s["steps"] << ", simulated " << s["sim_time_s"] << " s in " << s["wall_time_s"]
             << " s wall (real-time factor " << s["real_time_factor"] << ")\n";
@@ -196,7 +225,30 @@ int print_summary(const std::string& out, int code, const std::string& why_missi
     std::cout << "  fault: " << f["participant"].get<std::string>() << " " << f["kind"].get<std::string>() << " at step "
               << f["step"] << " -> " << f["policy"].get<std::string>() << "\n";
   std::cout << "  state_log_sha256 " << s["state_log_sha256"].get<std::string>() << "\n  results in " << out << "\n";
-  return code;
+  return exit_status_of(s["end_reason"].get<std::string>());
+}
+
+/// The orchestrator ended without a summary (it died, or gave up before it could write one):
+/// summary.json from what the results folder holds, in the space the orchestrator reserved.
+void write_summary_of_dead_orchestrator(const std::string& out, const Scenario& scenario, const std::string& scenario_path,
+                                        const std::string& run_id, const std::vector<Child>& children,
+                                        const wire::RunStatusMsg& last, const std::string& how, bool killed) {
+  RunSummary run;  // the end comes from the folder
+  run.run_id = run_id;
+  run.scenario_name = scenario.name;
+  run.scenario_file = scenario_path;
+  run.dt_s = scenario.dt_s;
+  run.wall_time_s = last.wall_time_s;  // the orchestrator's last status
+  for (const auto& c : children) {
+    const ControllerSpec* spec = scenario.find_controller(c.name);
+    run.participants[c.name] = {{"role", c.name == kOrchestratorId || c.name == kPlantId ? c.name : "controller"},
+                                {"type", spec ? spec->type : ""}, {"pid", c.pid}, {"host", hostname()}};
+  }
+  const nlohmann::json s = summary_of_dead_orchestrator(out, run, how, killed);
+  for (const auto& c : s["partial_lines_cut"])
+    std::cerr << "ffsr: " << out << "/" << c["file"].get<std::string>() << " ended in a partial row: cut "
+              << c["bytes"] << " bytes back to its last whole row\n";
+  write_file_atomically(out + "/summary.json", s.dump(2) + "\n");
 }
 
 int cmd_run(const Args& args) {
@@ -210,14 +262,14 @@ int cmd_run(const Args& args) {
   if (!valid_run_id(run_id)) throw std::runtime_error("--run-id: expected [A-Za-z0-9_]+, got " + run_id);
   const std::string out = args.get("out", "results/" + scenario.name + "_" + timestamp());
   mkdirs(out + "/logs");
+  remove_stale(out + "/summary.json");  // else it would hide an orchestrator that dies
   if (!std::getenv("CYCLONEDDS_URI")) setenv("CYCLONEDDS_URI", ("file://" + wire::default_dds_config_path()).c_str(), 1);
   {
     mkdirs("/tmp/ffsr");
     if (!args.has("in-process")) std::ofstream(kCurrentRunFile) << run_id << "\n";  // the run `ffsr ctl` acts on
-    std::ofstream(out + "/run.json") << nlohmann::json{{"run_id", run_id}, {"domain_id", scenario.runtime.domain_id},
-                                                       {"scenario", scenario_path}, {"cyclonedds_uri", std::getenv("CYCLONEDDS_URI")}}
-                                            .dump(2)
-                                     << "\n";
+    write_file_atomically(out + "/run.json", nlohmann::json{{"run_id", run_id}, {"domain_id", scenario.runtime.domain_id},
+                                                            {"scenario", scenario_path}, {"cyclonedds_uri", std::getenv("CYCLONEDDS_URI")}}
+                                                     .dump(2) + "\n");
   }
   const bool debug = args.has("debug"), quiet = args.has("quiet");
   if (args.has("in-process")) {  // one process, no middleware (sweeps)
@@ -264,7 +316,7 @@ int cmd_run(const Args& args) {
         if (c.name != "orchestrator" && last.mode != "ended")
           std::cerr << "\nffsr: process " << c.name << " (pid " << c.pid << ") ended: " << describe_exit(c.status) << "\n";
       }
-    if (!children[0].running) break;  // the orchestrator has written the summary
+    if (!children[0].running) break;  // it has written the summary, or it died
     if (g_stop_requested && !stopping) {
       stopping = true;
       std::cerr << "\nffsr: stopping (Ctrl-C): the orchestrator writes the summary\n";
@@ -282,13 +334,31 @@ int cmd_run(const Args& args) {
     }
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
   }
-  signal_all(children, 0, 3.0);  // they leave by themselves on the stop grant
-  signal_all(children, SIGTERM, 2.0);
-  signal_all(children, SIGKILL, 1.0);
   if (tty && !quiet) std::cout << "\n";
-
+  struct stat summary_stat {};
+  const bool no_summary = stat((out + "/summary.json").c_str(), &summary_stat) != 0;
+  const bool killed = WIFSIGNALED(children[0].status);
+  std::string how = describe_exit(children[0].status);
+  if (no_summary) {
+    const std::string why = killed ? "" : last_error_of(out + "/logs/orchestrator.log");
+    if (!why.empty()) how += ": " + why;
+    std::cerr << "ffsr: the orchestrator (pid " << children[0].pid << ") " << (killed ? "died" : "ended") << " (" << how
+              << ") without a summary; stopping the other processes\n";
+  } else {
+    signal_all(children, 0, 3.0);  // they leave by themselves on the stop grant
+  }
+  signal_all(children, SIGTERM, 2.0);  // at once if no stop grant came
+  signal_all(children, SIGKILL, 1.0);
+  if (no_summary) {
+    try {
+      write_summary_of_dead_orchestrator(out, scenario, scenario_path, run_id, children, last, how, killed);
+    } catch (const std::exception& e) {
+      std::cerr << "ffsr: no summary written for the orchestrator: " << e.what() << "\n";
+      return exit_status_of(killed ? "fault" : "error");
+    }
+  }
   int code = WIFEXITED(children[0].status) ? WEXITSTATUS(children[0].status) : 1;
-  return print_summary(out, code, describe_exit(children[0].status));
+  return print_summary(out, code, how);
 }
 
 std::string current_run(const Args& args) {
