@@ -183,3 +183,71 @@ def kill_quietly(pid, sig=signal.SIGKILL):
         os.kill(pid, sig)
     except ProcessLookupError:
         pass
+
+
+def processes_of(rid, exe=""):
+    """Pids of the processes of run `rid` still alive (only `exe`'s, if given: e.g. ffsr-orchestrator)."""
+    pattern = (exe + " .*" if exe else "") + "--run-id " + rid + "( |$)"
+    out = subprocess.run(["pgrep", "-f", "--", pattern], stdout=subprocess.PIPE, text=True).stdout.split()
+    return [int(p) for p in out]
+
+
+def whole_rows_problems(folder):
+    """What in a results folder is not whole rows: a text file that does not end with a newline,
+    a CSV row without its header's column count, a JSON line that does not parse, a JSON file
+    that does not parse, an MCAP file that does not end at a record boundary. [] if none."""
+    problems = []
+    for name in sorted(os.listdir(folder)):
+        path = os.path.join(folder, name)
+        if not os.path.isfile(path):
+            continue
+        with open(path, "rb") as f:
+            data = f.read()
+        if name.endswith(".mcap"):
+            problems += _mcap_problems(name, data)
+            continue
+        text = data.decode("utf-8", "replace")
+        if name.endswith(".json"):
+            try:
+                json.loads(text)
+            except ValueError as e:
+                problems.append("%s: not valid JSON (%s)" % (name, e))
+            continue
+        if not (name.endswith(".csv") or name.endswith(".jsonl")):
+            continue
+        if text and not text.endswith("\n"):
+            problems.append("%s: ends in a partial row %r" % (name, text[-80:]))
+        lines = text.split("\n")[:-1]
+        if name.endswith(".csv"):
+            rows = list(csv.reader(lines))
+            bad = [i for i, r in enumerate(rows) if len(r) != len(rows[0])]
+            if bad:
+                problems.append("%s: %d rows without the header's %d columns, first line %d: %r"
+                                % (name, len(bad), len(rows[0]), bad[0] + 1, lines[bad[0]][:80]))
+        else:
+            for i, line in enumerate(lines):
+                try:
+                    json.loads(line)
+                except ValueError:
+                    problems.append("%s: line %d is not JSON: %r" % (name, i + 1, line[:80]))
+                    break
+    return problems
+
+
+def _mcap_problems(name, data):
+    magic = b"\x89MCAP0\r\n"
+    if not data:
+        return []  # created, nothing written yet: no partial record either
+    if not data.startswith(magic):
+        return ["%s: no MCAP magic" % name]
+    at = len(magic)
+    while at < len(data):
+        if data[at:] == magic:  # the closing magic after the footer
+            return []
+        if at + 9 > len(data):
+            return ["%s: a partial record head at byte %d" % (name, at)]
+        length = int.from_bytes(data[at + 1:at + 9], "little")
+        if at + 9 + length > len(data):
+            return ["%s: a partial record at byte %d (%d of %d bytes)" % (name, at, len(data) - at - 9, length)]
+        at += 9 + length
+    return []
