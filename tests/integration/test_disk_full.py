@@ -7,9 +7,13 @@ before the first write fails."""
 import hashlib
 import os
 import subprocess
+import tempfile
 
 import harness as h
 
+# A tmpfs left mounted by an interrupted run would keep scratch() from making the folder anew.
+subprocess.run(["umount", "-l", os.path.join(tempfile.gettempdir(), "ffsr-tests", "disk_full", "tmpfs")],
+               stderr=subprocess.DEVNULL)
 d = h.scratch("disk_full")
 scenario = os.path.join(h.ROOT, "configs", "pd_reach.json")
 
