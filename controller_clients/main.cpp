@@ -48,6 +48,8 @@ class ControllerClient {
       inject_step_ = std::stol(inject.substr(at + 1));
       if (inject_kind_ != "nan" && inject_kind_ != "size") throw std::runtime_error("--inject: unknown kind " + inject_kind_);
     }
+    // Only the first plant and orchestrator count; a second one, or anyone else, is rejected.
+    domain_.trust_first_only({kPlantId, kOrchestratorId});
     state_reader_.on_data([this] { on_states(); });
   }
 

@@ -19,11 +19,13 @@
 #include <iostream>
 #include <map>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <thread>
 
 #include "ffsr/cli.hpp"
 #include "ffsr/controller.hpp"
 #include "ffsr/protocol.hpp"
+#include "ffsr/run_folder.hpp"
 #include "ffsr/scenario.hpp"
 #include "ffsr/wire.hpp"
 #include "in_process.hpp"
@@ -44,8 +46,6 @@ const char* kUsage =
     "  ffsr validate SCENARIO                check a scenario file and its controllers\n"
     "exit status of run: 0 completed, 1 error, 2 fault, 3 stopped\n";
 
-const char* kCurrentRunFile = "/tmp/ffsr/current_run";
-
 std::string self_dir() {
   char buf[4096];
   ssize_t n = readlink("/proc/self/exe", buf, sizeof buf - 1);
@@ -60,14 +60,6 @@ std::string timestamp() {
   char buf[32];
   std::strftime(buf, sizeof buf, "%Y%m%d_%H%M%S", std::localtime(&t));
   return buf;
-}
-
-void mkdirs(const std::string& path) {
-  std::string partial;
-  for (size_t i = 0; i <= path.size(); ++i) {
-    if ((i == path.size() || path[i] == '/') && !partial.empty()) mkdir(partial.c_str(), 0755);
-    if (i < path.size()) partial += path[i];
-  }
 }
 
 struct Child {
@@ -169,6 +161,36 @@ void signal_all(std::vector<Child>& children, int sig, double wait_s) {
   }
 }
 
+/// One run per run id: a live run's participants have announced themselves (transient-local),
+/// so a newcomer to its partition hears them within a discovery round trip. Listening this long
+/// before starting anything leaves the live run undisturbed.
+constexpr double kLiveRunListen_s = 0.5;
+
+void refuse_if_live(wire::Domain& domain) {
+  wire::Reader<wire::AnnouncementMsg> announcements(domain);
+  wire::Reader<wire::RunStatusMsg> status(domain);
+  std::map<std::string, std::string> live;  // participant id -> "pid P on HOST"
+  bool ended = false;
+  const double until = wall_seconds() + kLiveRunListen_s;
+  while (wall_seconds() < until) {
+    for (const auto& a : announcements.take())
+      if (a.run_id == domain.run_id()) live[a.participant_id] = "pid " + std::to_string(a.pid) + " on " + a.host;
+    std::vector<wire::Sender> from;
+    const auto statuses = status.take(&from);
+    for (size_t i = 0; i < statuses.size(); ++i) {
+      if (statuses[i].run_id != domain.run_id()) continue;
+      ended = statuses[i].mode == "ended";
+      live[kOrchestratorId] = "pid " + std::to_string(from[i].pid) + " on " + from[i].host;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  if (live.empty() || ended) return;
+  std::string who;
+  for (const auto& [id, where] : live) who += (who.empty() ? "" : ", ") + id + " (" + where + ")";
+  throw std::runtime_error("run " + domain.run_id() + " is already live: " + who +
+                           "; not starting a second run with that id (pick another --run-id)");
+}
+
 int cmd_validate(const std::string& path) {
   const Scenario s = load_scenario(path);
   check_controllers(s);
@@ -209,15 +231,17 @@ int cmd_run(const Args& args) {
   const std::string run_id = args.get("run-id", "r" + timestamp() + "_" + std::to_string(getpid()));
   if (!valid_run_id(run_id)) throw std::runtime_error("--run-id: expected [A-Za-z0-9_]+, got " + run_id);
   const std::string out = args.get("out", "results/" + scenario.name + "_" + timestamp());
-  mkdirs(out + "/logs");
   if (!std::getenv("CYCLONEDDS_URI")) setenv("CYCLONEDDS_URI", ("file://" + wire::default_dds_config_path()).c_str(), 1);
-  {
-    mkdirs("/tmp/ffsr");
-    if (!args.has("in-process")) std::ofstream(kCurrentRunFile) << run_id << "\n";  // the run `ffsr ctl` acts on
-    std::ofstream(out + "/run.json") << nlohmann::json{{"run_id", run_id}, {"domain_id", scenario.runtime.domain_id},
-                                                       {"scenario", scenario_path}, {"cyclonedds_uri", std::getenv("CYCLONEDDS_URI")}}
-                                            .dump(2)
-                                     << "\n";
+  std::optional<wire::Domain> domain;  // the launcher's own participant: the check below, then the run's status
+  if (!args.has("in-process")) {
+    domain.emplace(scenario.runtime.domain_id, run_id, "launcher_" + std::to_string(getpid()));
+    refuse_if_live(*domain);
+  }
+  make_dirs(out + "/logs");
+  write_run_json(out, run_id, scenario.runtime.domain_id, scenario_path);
+  if (!args.has("in-process")) {  // the run `ffsr ctl` acts on, for this user
+    remember_run(run_id, out);
+    set_current_run(run_id);
   }
   const bool debug = args.has("debug"), quiet = args.has("quiet");
   if (args.has("in-process")) {  // one process, no middleware (sweeps)
@@ -249,8 +273,8 @@ int cmd_run(const Args& args) {
   if (!quiet)
     std::cout << "ffsr: run " << run_id << " of " << scenario_path << " -> " << out << " (" << children.size()
               << " processes; ffsr ctl ... acts on it)\n" << std::flush;
-  wire::Domain domain(scenario.runtime.domain_id, run_id, "launcher_" + std::to_string(getpid()));
-  wire::Reader<wire::RunStatusMsg> status(domain, wire::Delivery::BestEffort);
+  domain->trust_first_only({kOrchestratorId});
+  wire::Reader<wire::RunStatusMsg> status(*domain, wire::Delivery::BestEffort);
   wire::RunStatusMsg last;
   double last_print = 0;
   std::map<std::string, bool> reported;
@@ -291,15 +315,6 @@ int cmd_run(const Args& args) {
   return print_summary(out, code, describe_exit(children[0].status));
 }
 
-std::string current_run(const Args& args) {
-  if (args.has("run")) return args.get("run", "");
-  if (const char* env = std::getenv("FFSR_RUN_ID")) return env;
-  std::ifstream in(kCurrentRunFile);
-  std::string id;
-  if (in >> id) return id;
-  throw std::runtime_error("no run given: use --run RUN_ID (or start one with ffsr run)");
-}
-
 int cmd_ctl(const Args& args) {
   const auto& pos = args.positional();
   if (pos.size() < 2) throw std::runtime_error("ctl needs a VERB");
@@ -307,29 +322,41 @@ int cmd_ctl(const Args& args) {
   std::vector<std::string> rest(pos.begin() + 2, pos.end());
   if (verb == "run-to") verb = "run_to";
   if (verb == "assign" && args.has("at-step")) rest.push_back(args.get("at-step", ""));
-  const std::string run_id = current_run(args);
-  if (!std::getenv("CYCLONEDDS_URI")) setenv("CYCLONEDDS_URI", ("file://" + wire::default_dds_config_path()).c_str(), 1);
   const double timeout = args.number("timeout", 5.0);
-  wire::Domain domain(static_cast<int>(args.number("domain", 0)), run_id, "ctl_" + std::to_string(getpid()));
+  const double until = wall_seconds() + timeout;
+  // The run, its domain and its DDS configuration come from its own folder; so does the token,
+  // which only the user who started it can read.
+  const std::string folder = find_run_folder(args.get("run", std::getenv("FFSR_RUN_ID") ? std::getenv("FFSR_RUN_ID") : ""));
+  nlohmann::json run = nlohmann::json::parse(std::ifstream(folder + "/run.json"), nullptr, false);
+  if (run.is_discarded() || !run.contains("run_id") || !run.contains("domain_id"))
+    throw std::runtime_error(folder + "/run.json: missing or unreadable (run_id, domain_id expected)");
+  const std::string run_id = run["run_id"].get<std::string>();
+  const std::string uri = run.value("cyclonedds_uri", "");
+  if (!std::getenv("CYCLONEDDS_URI"))
+    setenv("CYCLONEDDS_URI", (uri.empty() ? "file://" + wire::default_dds_config_path() : uri).c_str(), 1);
+  while (access((folder + "/control_token").c_str(), F_OK) != 0 && wall_seconds() < until)
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));  // the orchestrator writes it as it starts
+  const std::string token = read_control_token(folder);
+  wire::Domain domain(run["domain_id"].get<int>(), run_id, "ctl_" + std::to_string(getpid()));
+  domain.trust_first_only({kOrchestratorId});
   wire::Writer<wire::ControlRequestMsg> requests(domain);
   wire::Reader<wire::ControlReplyMsg> replies(domain);
-  const double until = wall_seconds() + timeout;
   auto has = [](const std::vector<std::string>& v, const std::string& x) { return std::find(v.begin(), v.end(), x) != v.end(); };
   while (!(has(requests.matched_reader_ids(), kOrchestratorId) && has(replies.matched_writer_ids(), kOrchestratorId))) {
     if (wall_seconds() > until) throw std::runtime_error("no orchestrator of run " + run_id + " answered within " + std::to_string(timeout) + " s");
     std::this_thread::sleep_for(std::chrono::milliseconds(5));
   }
   const std::string request_id = std::to_string(getpid()) + "_" + std::to_string(static_cast<long long>(wall_seconds() * 1e6));
-  requests.write(wire::ControlRequestMsg{run_id, request_id, verb, rest});
+  requests.write(wire::ControlRequestMsg{run_id, request_id, verb, rest, token});
   while (wall_seconds() < until + timeout) {
     for (const auto& r : replies.take())
-      if (r.request_id == request_id) {
-        (r.ok ? std::cout : std::cerr) << r.message << "\n";
+      if (r.request_id == request_id && r.run_id == run_id) {
+        (r.ok ? std::cout : std::cerr) << "run " << r.run_id << ": " << r.message << "\n";
         return r.ok ? 0 : 1;
       }
     std::this_thread::sleep_for(std::chrono::milliseconds(2));
   }
-  throw std::runtime_error("the orchestrator did not reply");
+  throw std::runtime_error("the orchestrator of run " + run_id + " did not reply");
 }
 
 }  // namespace

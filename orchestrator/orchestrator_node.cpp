@@ -8,6 +8,7 @@
 #include <thread>
 
 #include "ffsr/cli.hpp"
+#include "ffsr/run_folder.hpp"
 
 namespace ffsr {
 
@@ -16,6 +17,13 @@ using nlohmann::json;
 namespace {
 
 bool contains(const std::vector<std::string>& v, const std::string& x) { return std::find(v.begin(), v.end(), x) != v.end(); }
+
+// In time independent of where they differ: the reply must not tell a guesser how close it is.
+bool same_token(const std::string& given, const std::string& token) {
+  unsigned char diff = given.size() != token.size();
+  for (size_t i = 0; i < token.size(); ++i) diff |= static_cast<unsigned char>(token[i] ^ (i < given.size() ? given[i] : 0));
+  return diff == 0 && !token.empty();
+}
 
 const char* policy_name(FaultPolicy p) {
   switch (p) {
@@ -43,7 +51,9 @@ OrchestratorNode::OrchestratorNode(const Scenario& scenario, const OrchestratorO
       command_reader_(domain_),
       announce_reader_(domain_),
       control_reader_(domain_),
-      event_reader_(domain_) {
+      event_reader_(domain_),
+      grant_watch_(domain_),
+      status_watch_(domain_) {
   // Required at the start: every controller a phase, a schedule entry or a failover names.
   for (const auto& phase : scenario.phases) {
     for (const auto& [ch, id] : phase.assign) required_.insert(id);
@@ -54,6 +64,20 @@ OrchestratorNode::OrchestratorNode(const Scenario& scenario, const OrchestratorO
   for (const auto& s : scenario.schedule) {
     required_.insert(s.controller);
     pending_.emplace(s.step, std::make_pair(s.channel, s.controller));
+  }
+  // The run's participants are pinned to the first that claims each id; anyone else is
+  // rejected by the wire layer and named.
+  std::vector<std::string> ids = {kPlantId};
+  for (const auto& c : scenario.controllers) ids.push_back(c.id);
+  domain_.trust_first_only(ids);
+  // `ffsr ctl` finds the run by its folder, and is obeyed only with the token it finds there.
+  if (access((options.out_dir + "/run.json").c_str(), F_OK) != 0)  // started by hand, not by `ffsr run`
+    write_run_json(options.out_dir, options.run_id, scenario.runtime.domain_id, options.scenario_path);
+  control_token_ = create_control_token(options.out_dir);
+  try {
+    remember_run(options.run_id, options.out_dir);
+  } catch (const std::exception& e) {  // `ffsr ctl --run DIR` still works
+    spdlog::warn("orchestrator: {}", e.what());
   }
   created_s_ = wall_seconds();
   state_reader_.on_data([this] { on_states(); });
@@ -84,7 +108,7 @@ void OrchestratorNode::on_events() {
     if (e.header.writer_id != kPlantId || e.header.run_id != options_.run_id || e.kind != "plant_waiting") continue;
     json fields = json::parse(e.json, nullptr, false);
     if (fields.is_discarded() || !fields.contains("missing") || !fields["missing"].is_array()) {
-      reject(kPlantId, e.header.step, "malformed plant_waiting event: " + e.json);
+      reject(kPlantId, wire::topic_name<wire::EventMsg>(), "malformed plant_waiting event: " + e.json);
       continue;
     }
     std::vector<std::string> missing;
@@ -110,8 +134,18 @@ void OrchestratorNode::on_announcements() {
 
 void OrchestratorNode::on_control() {
   std::lock_guard<std::mutex> lock(mu_);
-  for (auto& req : control_reader_.take()) {
-    if (req.run_id != options_.run_id) continue;
+  std::vector<wire::Sender> from;
+  auto requests = control_reader_.take(&from);
+  for (size_t i = 0; i < requests.size(); ++i) {
+    const wire::ControlRequestMsg& req = requests[i];
+    if (req.run_id != options_.run_id || !same_token(req.token, control_token_)) {
+      const std::string why = req.run_id != options_.run_id ? "a control request for run " + req.run_id
+                                                            : "a control request (" + req.verb + ") without this run's token";
+      domain_.reject(from[i], wire::topic_name<wire::ControlRequestMsg>(), why);
+      reply_writer_.write(wire::ControlReplyMsg{options_.run_id, req.request_id, false,
+                                                "error: run " + options_.run_id + " refuses " + why});
+      continue;
+    }
     std::string message = reply_to(req);
     const bool ok = message.rfind("error: ", 0) != 0;
     log_event("control", last_state_step_, {{"verb", req.verb}, {"args", req.args}, {"ok", ok}, {"reply", message}});
@@ -167,6 +201,7 @@ void OrchestratorNode::start() {
   g.header = wire::Header{options_.run_id, 0, -1, 0, kOrchestratorId};
   g.next_phase = next_phase_;
   g.next_assignment = assignment_for(next_phase_, 0);
+  attach_roster(g);
   grant_writer_.write(g);
   plant_deadline_s_ = started_s_ + scenario_.runtime.step_timeout_s + 1.0;  // State{0}
   grant_sent_s_ = started_s_;
@@ -185,18 +220,18 @@ void OrchestratorNode::handle_state(wire::StateMsg& state) {
     return;
   }
   if (auto why = check_header(state.header, options_.run_id, 0, last_state_step_ + 1)) {
-    reject(state.header.writer_id, state.header.step, "state " + *why);
+    reject(state.header.writer_id, wire::topic_name<wire::StateMsg>(), "state " + *why);
     return;
   }
   if (state.header.writer_id != kPlantId) {
-    reject(state.header.writer_id, state.header.step, "state from a participant that is not the plant");
+    reject(state.header.writer_id, wire::topic_name<wire::StateMsg>(), "state from a participant that is not the plant");
     return;
   }
   const int64_t k = state.header.step;
   if (k > 0 && grant_) {  // what the plant applied over step k-1: the revision it says it applied
     const uint32_t r = state.applied_grant_revision;
     if (r >= granted_sources_.size())
-      reject(kPlantId, k, "state says it applied revision " + std::to_string(r) + " of grant " + std::to_string(k - 1) +
+      reject(kPlantId, wire::topic_name<wire::StateMsg>(), "state says it applied revision " + std::to_string(r) + " of grant " + std::to_string(k - 1) +
                               ", which was never sent");
     const auto& applied = granted_sources_[std::min<size_t>(r, granted_sources_.size() - 1)];
     for (const auto& src : applied) extend_span(assignment_log_[src.channel], source_name(src), k - 1);
@@ -217,7 +252,7 @@ void OrchestratorNode::handle_state(wire::StateMsg& state) {
       ++it;
       continue;
     }
-    reject(it->first, k, "command from a controller not assigned at step " + std::to_string(k));
+    reject(it->first, wire::topic_name<wire::CommandMsg>(), "command from a controller not assigned at step " + std::to_string(k));
     it = sc.received.erase(it);
   }
 
@@ -269,6 +304,7 @@ void OrchestratorNode::send_grant() {
   g.sources = sources_for(last_state_.assignment);
   g.next_phase = next_phase_;
   g.next_assignment = assignment_for(next_phase_, k + 1);
+  attach_roster(g);
   grant_ = g;
   granted_sources_ = {g.sources};
   trace_.mark(k, "grant_write_begin");
@@ -323,22 +359,22 @@ void OrchestratorNode::handle_command(wire::CommandMsg& cmd) {
     spdlog::warn("orchestrator: dropping the command of {} for step {} (--inject)", id, k);
     return;
   }
-  if (cmd.header.run_id != options_.run_id) return reject(id, k, "command from another run (" + cmd.header.run_id + ")");
-  if (cmd.header.epoch != 0) return reject(id, k, "command from epoch " + std::to_string(cmd.header.epoch));
-  if (!scenario_.find_controller(id)) return reject(id, k, "command from a stranger (not a controller of this scenario)");
-  if (dead_.count(id)) return reject(id, k, "command from a controller already declared faulty");
+  if (cmd.header.run_id != options_.run_id) return reject(id, wire::topic_name<wire::CommandMsg>(), "command from another run (" + cmd.header.run_id + ")");
+  if (cmd.header.epoch != 0) return reject(id, wire::topic_name<wire::CommandMsg>(), "command from epoch " + std::to_string(cmd.header.epoch));
+  if (!scenario_.find_controller(id)) return reject(id, wire::topic_name<wire::CommandMsg>(), "command from a stranger (not a controller of this scenario)");
+  if (dead_.count(id)) return reject(id, wire::topic_name<wire::CommandMsg>(), "command from a controller already declared faulty");
   const bool open = steps_.count(k) > 0;
-  if (k > last_state_step_ + 1) return reject(id, k, "command from the future (newest state is step " + std::to_string(last_state_step_) + ")");
-  if (k <= last_state_step_ && !open) return reject(id, k, "stale command for step " + std::to_string(k));
+  if (k > last_state_step_ + 1) return reject(id, wire::topic_name<wire::CommandMsg>(), "command from the future (newest state is step " + std::to_string(last_state_step_) + ")");
+  if (k <= last_state_step_ && !open) return reject(id, wire::topic_name<wire::CommandMsg>(), "stale command for step " + std::to_string(k));
   StepCommands& sc = steps_[k];
-  if (sc.received.count(id)) return reject(id, k, "duplicate command for step " + std::to_string(k));
+  if (sc.received.count(id)) return reject(id, wire::topic_name<wire::CommandMsg>(), "duplicate command for step " + std::to_string(k));
   if (auto why = check_command_content(cmd, scenario_.robot)) {
-    reject(id, k, "command " + *why);
+    reject(id, wire::topic_name<wire::CommandMsg>(), "command " + *why);
     if (!sc.have_state || expected_at(sc, id)) fault(id, "misbehaving", k, *why);
     return;
   }
   if (sc.have_state && !expected_at(sc, id))
-    return reject(id, k, "command from a controller not assigned at step " + std::to_string(k));
+    return reject(id, wire::topic_name<wire::CommandMsg>(), "command from a controller not assigned at step " + std::to_string(k));
   sc.received[id] = std::move(cmd);
   if (grant_ && k == last_state_step_)  // the plant can only be slow once it has what it needs
     plant_deadline_s_ = std::max(plant_deadline_s_, wall_seconds() + scenario_.runtime.step_timeout_s);
@@ -366,9 +402,54 @@ void OrchestratorNode::flush_commands() {
   }
 }
 
-void OrchestratorNode::reject(const std::string& sender, int64_t step, const std::string& reason) {
-  ++rejected_;
-  log_event("rejected", step, {{"sender", sender}, {"sample_step", step}, {"reason", reason}});
+void OrchestratorNode::reject(const std::string& id, const char* topic, const std::string& reason) {
+  // The wire layer has let the sample through, so it came from the participant pinned to `id`.
+  wire::Sender sender{domain_.pinned_guid(id), "", id, id, "", 0};
+  auto a = announced_.find(id);
+  if (a != announced_.end()) {
+    sender.host = a->second.host;
+    sender.pid = a->second.pid;
+  }
+  domain_.reject(sender, topic, reason);
+}
+
+void OrchestratorNode::log_new_rejections() {
+  // Intruders on the topics only this orchestrator writes: every sample there is someone else's.
+  std::vector<wire::Sender> from;
+  const auto grants = grant_watch_.take(&from);
+  for (size_t i = 0; i < grants.size(); ++i)
+    domain_.reject(from[i], wire::topic_name<wire::GrantMsg>(),
+                   "a grant for step " + std::to_string(grants[i].header.step) + " not written by this orchestrator");
+  from.clear();
+  const size_t statuses = status_watch_.take(&from).size();
+  for (size_t i = 0; i < statuses; ++i)
+    domain_.reject(from[i], wire::topic_name<wire::RunStatusMsg>(), "a run status not written by this orchestrator");
+  // One event per sender, at its first rejection; the summary counts them all.
+  for (const auto& r : domain_.new_rejected_senders())
+    log_event("rejected", last_state_step_, {{"sender", r.sender.name()}, {"participant_guid", r.sender.participant_guid},
+                                             {"writer_guid", r.sender.writer_guid}, {"claims", r.sender.claimed_id}, {"host", r.sender.host},
+                                             {"pid", r.sender.pid}, {"topic", r.by_topic.begin()->first},
+                                             {"reason", r.first_reason}});
+}
+
+std::vector<wire::Pin> OrchestratorNode::roster() const {
+  // Only the run's own participants: a stranger may be pinned here too (to be named when it is
+  // rejected), but the plant must never count its samples.
+  std::vector<wire::Pin> pins;
+  for (const auto& p : domain_.pins())
+    if (p.participant_id == kPlantId || p.participant_id == kOrchestratorId || scenario_.find_controller(p.participant_id))
+      pins.push_back(p);
+  return pins;
+}
+
+void OrchestratorNode::attach_roster(wire::GrantMsg& grant) {
+  // The plant counts a controller's commands only once this orchestrator has named its
+  // participant: a standby, a swap or a shadow started late is in the grant before the
+  // assignment that first names it, so before its first command.
+  std::vector<wire::Pin> pins = roster();
+  if (pins == roster_sent_) return;
+  grant.roster = pins;
+  roster_sent_ = std::move(pins);
 }
 
 // ---------------------------------------------------------------- faults
@@ -425,6 +506,8 @@ void OrchestratorNode::fault(const std::string& participant, const std::string& 
     grant_->sources = sources_for(last_state_.assignment);
     granted_sources_.push_back(grant_->sources);
     grant_->next_assignment = assignment_for(next_phase_, last_state_step_ + 1);
+    grant_->roster.clear();
+    attach_roster(*grant_);
     grant_writer_.write(*grant_);
     plant_deadline_s_ = wall_seconds() + scenario_.runtime.step_timeout_s;
     log_event("grant_revised", last_state_step_, {{"revision", grant_->revision}});
@@ -435,6 +518,7 @@ void OrchestratorNode::fault(const std::string& participant, const std::string& 
 // ---------------------------------------------------------------- housekeeping
 
 void OrchestratorNode::tick(double now) {
+  log_new_rejections();
   if (mode_ == Mode::Waiting) {
     if (now - last_hello_s_ >= 0.01) {  // the loop ticks every 2 ms
       wire::GrantMsg hello;             // step -1 and no next phase: not the start grant
@@ -640,10 +724,18 @@ json OrchestratorNode::summary() const {
   run.phases = &phase_log_;
   run.assignments = &assignment_log_;
   run.faults = faults_;
-  run.rejected_samples = rejected_;
+  for (const auto& r : domain_.rejections()) run.rejected_samples += r.samples;
   for (const auto& [id, a] : announced_)
     run.participants[id] = {{"role", a.role}, {"type", a.controller_type}, {"pid", a.pid}, {"host", a.host}};
-  return summary_json(run);
+  json s = summary_json(run);
+  // Who sent them: every sender by its DDS participant, with the host and pid it advertises.
+  json by_sender = json::array();
+  for (const auto& r : domain_.rejections())
+    by_sender.push_back({{"sender", r.sender.name()}, {"participant_guid", r.sender.participant_guid},
+                         {"host", r.sender.host}, {"pid", r.sender.pid}, {"samples", r.samples}, {"topics", r.by_topic},
+                         {"first_reason", r.first_reason}});
+  s["rejected_by_sender"] = by_sender;
+  return s;
 }
 
 void OrchestratorNode::finish(const std::string& reason, const std::string& detail) {
@@ -666,6 +758,7 @@ void OrchestratorNode::finish(const std::string& reason, const std::string& deta
       if (k < last_state_step_) recorder_.diagnostics(cmd, role, step_time_s(k, scenario_.dt_s));
     }
   steps_.clear();
+  log_new_rejections();
   log_event("end", last_state_step_, {{"end_reason", reason}, {"detail", detail}});
   publish_status();
   json s = summary();

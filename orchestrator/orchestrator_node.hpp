@@ -70,7 +70,16 @@ class OrchestratorNode {
   bool expected_at(const StepCommands& sc, const std::string& id) const;
   bool step_complete(const StepCommands& sc) const;
   void flush_commands();
-  void reject(const std::string& sender, int64_t step, const std::string& reason);
+  /// A sample from the participant pinned to `id` breaks a protocol rule: counted, and logged
+  /// (by log_new_rejections) if it is that sender's first.
+  void reject(const std::string& id, const char* topic, const std::string& reason);
+  /// Counts the intruders on the topics this orchestrator alone writes, and logs one event per
+  /// sender first rejected since the last call.
+  void log_new_rejections();
+  /// The pins the plant needs: the plant, this orchestrator and the scenario's controllers.
+  std::vector<wire::Pin> roster() const;
+  /// Puts the roster into `grant` if it changed since the last grant that carried it.
+  void attach_roster(wire::GrantMsg& grant);
   void fault(const std::string& participant, const std::string& kind, int64_t step, const std::string& detail);
   std::vector<wire::ChannelSource> sources_for(const wire::Assignment& assignment) const;
   wire::Assignment assignment_for(const std::string& phase, int64_t step);
@@ -101,6 +110,11 @@ class OrchestratorNode {
   wire::Reader<wire::AnnouncementMsg> announce_reader_;
   wire::Reader<wire::ControlRequestMsg> control_reader_;
   wire::Reader<wire::EventMsg> event_reader_;  // the plant's reports (plant_waiting)
+  // Only this orchestrator writes grants and run status: whatever these readers get is forged.
+  wire::Reader<wire::GrantMsg> grant_watch_;
+  wire::Reader<wire::RunStatusMsg> status_watch_;
+  std::vector<wire::Pin> roster_sent_;
+  std::string control_token_;  // in out_dir/control_token, mode 0600: `ffsr ctl` sends it  // the pins the last grant with a roster carried
 
   Mode mode_ = Mode::Waiting;
   std::set<std::string> required_;
@@ -133,7 +147,6 @@ class OrchestratorNode {
   std::vector<StepSpan> phase_log_;
   std::map<std::string, std::vector<StepSpan>> assignment_log_;  // channel -> controllers applied
   nlohmann::json faults_ = nlohmann::json::array();
-  long rejected_ = 0;
   std::string end_reason_, end_detail_;
   double last_status_s_ = 0, last_flush_s_ = 0;
 };

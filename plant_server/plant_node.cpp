@@ -34,6 +34,10 @@ PlantNode::PlantNode(const Scenario& scenario, const PlantNodeOptions& options)
       grant_reader_(domain_),
       command_reader_(domain_),
       status_reader_(domain_, wire::Delivery::BestEffort) {
+  // The plant trusts the first participant that claims to be the orchestrator; every
+  // controller it learns from the orchestrator's roster (in the grants), so that the two agree
+  // on whose commands count.
+  domain_.trust_first_only({kOrchestratorId});
   for (const auto& channel : known_channels())
     last_applied_[channel] = std::vector<double>(static_cast<size_t>(channel_width(scenario.robot, channel)), 0.0);
   grant_reader_.on_data([this] { on_grants(); });
@@ -44,7 +48,8 @@ void PlantNode::on_grants() {
   std::lock_guard<std::mutex> lock(mu_);
   trace_.mark(step_, "grant_in");
   last_activity_s_ = wall_seconds();
-  for (auto& g : grant_reader_.take()) {
+  for (auto& g : grant_reader_.take()) {  // only the pinned orchestrator's
+    for (const auto& pin : g.roster) domain_.pin(pin.participant_id, pin.participant_guid);
     if (g.header.run_id != options_.run_id) {
       ++rejected_;
       spdlog::warn("plant: grant from another run ({}) dropped", g.header.run_id);
@@ -55,7 +60,7 @@ void PlantNode::on_grants() {
       continue;
     }
     if (is_hello(g.header, options_.run_id) && g.next_phase.empty()) {  // the orchestrator's, before the start
-      if (g.header.writer_id == kOrchestratorId) heard_orchestrator_ = true;
+      heard_orchestrator_ = true;
       continue;
     }
     if (g.header.step == -1) {  // the start grant

@@ -23,9 +23,10 @@ if(TEST integration.test_containers)
   set_tests_properties(integration.test_containers PROPERTIES TIMEOUT 1500)
 endif()
 
-# A misbehaving participant the integration tests use.
+# An attacker the integration tests use, built from the IDL alone: the idlc types and ddsc, none
+# of the project's own code.
 add_executable(ffsr-rogue tools/ffsr_rogue.cpp)
-target_link_libraries(ffsr-rogue PRIVATE ffsr_wire)
+target_link_libraries(ffsr-rogue PRIVATE ffsr_idl CycloneDDS::ddsc)
 
 # The cost of one write of the step traffic with no reader (scripts/benchmark.py).
 add_executable(ffsr-wire-bench tools/ffsr_wire_bench.cpp)

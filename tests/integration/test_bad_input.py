@@ -1,7 +1,7 @@
 """Bad input gets a clear error and nothing is lost: a wrong scenario fails at load with one
 line naming the file and the key, before any process starts; commands from strangers, other
-runs or stale steps are rejected, counted and logged, never applied; Ctrl-C leaves a summary
-saying `stopped` and a complete state.csv."""
+runs or stale steps are rejected, counted per sender and logged once, never applied; Ctrl-C
+leaves a summary saying `stopped` and a complete state.csv."""
 import copy
 import os
 import signal
@@ -60,11 +60,16 @@ s = h.read_summary(out)
 h.check(p.returncode == 0 and s["end_reason"] == "completed", "with a rogue participant the run completes", stdout + stderr)
 h.check(rogue.returncode == 0, "the rogue sent its bad commands", rogue_out)
 h.check(s["state_log_sha256"] == ref["state_log_sha256"], "rejected commands were never applied: same state log as a clean run")
-reasons = [e["reason"] for e in h.read_events(out) if e["kind"] == "rejected"]
-for what in ("stranger", "another run", "stale"):
-    h.check(any(what in r for r in reasons), "rejected and logged: %s" % what)
-h.check(s["rejected_samples"] == 20, "20 rejected samples counted (%d): 5 rounds x 4 bad commands"
-        % s["rejected_samples"])
+# The rogue is one participant: its samples are counted together under its GUID, and logged
+# once. A stranger's are rejected as a stranger's; those under joint_pd's id (another run's, a
+# stale step's) as an impersonation, whatever their header says.
+events = [e for e in h.read_events(out) if e["kind"] == "rejected"]
+by_sender = s.get("rejected_by_sender", [])
+h.check(len(events) == 1 and events[0]["sender"] == "rogue" and "stranger" in events[0]["reason"] and events[0]["host"],
+        "rejected and logged once, naming the rogue, its host and why: %s" % [e["reason"] for e in events])
+h.check(s["rejected_samples"] == 20 and len(by_sender) == 1 and by_sender[0]["samples"] == 20 and by_sender[0]["sender"] == "rogue",
+        "20 rejected samples counted (%d), all under the rogue's participant: 5 rounds x 4 bad commands" % s["rejected_samples"],
+        by_sender)
 h.check(s["faults"] == [], "no controller is blamed for the rogue's samples")
 
 # Ctrl-C: the launcher stops every process, the summary says `stopped`, state.csv is complete.

@@ -5,6 +5,7 @@
 
 #include <cstdint>
 #include <functional>
+#include <map>
 #include <memory>
 #include <string>
 #include <utility>
@@ -61,6 +62,13 @@ struct ChannelSource {
   bool operator!=(const ChannelSource& o) const { return !(*this == o); }
 };
 
+/// A participant id and the DDS participant pinned to it (see Domain).
+struct Pin {
+  std::string participant_id;
+  std::string participant_guid;
+  bool operator==(const Pin& o) const { return participant_id == o.participant_id && participant_guid == o.participant_guid; }
+};
+
 struct GrantMsg {
   Header header;
   uint32_t revision = 0;
@@ -68,6 +76,7 @@ struct GrantMsg {
   std::string next_phase;
   Assignment next_assignment;
   bool stop = false;
+  std::vector<Pin> roster;  // the orchestrator's pins, when they changed (the start grant has them all)
 };
 
 struct AnnouncementMsg {
@@ -94,6 +103,7 @@ struct ControlRequestMsg {
   std::string request_id;
   std::string verb;
   std::vector<std::string> args;
+  std::string token;  // the run's control token
 };
 
 struct ControlReplyMsg {
@@ -118,8 +128,38 @@ struct RunStatusMsg {
 /// best-effort so that it can never back-pressure the loop.
 enum class Delivery { Reliable, BestEffort };
 
+/// Who wrote a sample, as DDS discovery reports it, whatever the sample says of itself.
+struct Sender {
+  std::string participant_guid;  // 32 hex digits
+  std::string writer_guid;
+  std::string claimed_id;        // the writer's USER_DATA: anyone can put anything there
+  std::string participant_name;  // its participant's USER_DATA (ours: the participant id)
+  std::string host;              // the host name its participant advertises ("" if none)
+  int32_t pid = 0;               // the process id it advertises (0 if none)
+  /// "ID (participant GUID on HOST, pid PID)", for messages.
+  const std::string& name() const { return participant_name.empty() ? claimed_id : participant_name; }
+  std::string describe() const;
+};
+
+/// Every sample rejected from one participant (one sender), from its first on.
+struct RejectedSender {
+  Sender sender;  // as first rejected
+  long samples = 0;
+  std::map<std::string, long> by_topic;
+  std::string first_reason;
+};
+
 /// One DDS participant per process, joined to the run's partition. Its id is written
 /// into every endpoint's user data, so writers can tell which participants they reach.
+///
+/// Senders are pinned: each participant id belongs to one DDS participant (its GUID), and a
+/// reader of this domain accepts a sample that names an id (a header's writer_id, an
+/// announcement's participant_id; RunStatus and ControlReply always name the orchestrator) only
+/// from the publication of the participant pinned to it. An id is pinned to the first
+/// participant that claims it with both its endpoints' USER_DATA and the sample, unless
+/// trust_first_only() narrows that, and then only by pin() (the orchestrator's roster). Every
+/// other sample is rejected before the caller sees it, counted per sender and logged once per
+/// sender. ControlRequest is open to anyone: the orchestrator checks its token.
 class Domain {
  public:
   Domain(int domain_id, const std::string& run_id, const std::string& participant_id);
@@ -129,14 +169,40 @@ class Domain {
 
   const std::string& run_id() const { return run_id_; }
   const std::string& participant_id() const { return participant_id_; }
+  /// This process's participant GUID.
+  const std::string& guid() const { return guid_; }
+
+  /// Only these ids are pinned to their first claimant; any other id only by pin(). Before
+  /// that, such an id's hellos (Commands for step -1 with no channels) still pass, so that a
+  /// start barrier can see them; nothing else does.
+  void trust_first_only(const std::vector<std::string>& ids);
+  /// Pins `id` to a participant (from the orchestrator's roster). False, and logged, if it is
+  /// pinned to another one already.
+  bool pin(const std::string& id, const std::string& participant_guid);
+  /// Every pin so far, by id.
+  std::vector<Pin> pins() const;
+  /// The participant GUID pinned to `id` ("" if none).
+  std::string pinned_guid(const std::string& id) const;
+
+  /// Counts a rejected sample (the layer's own, and the callers' protocol rejections) and logs
+  /// the first one of each sender. True for a sender's first.
+  bool reject(const Sender& sender, const std::string& topic, const std::string& reason);
+  /// Every sender rejected so far.
+  std::vector<RejectedSender> rejections() const;
+  /// The senders rejected for the first time since the last call.
+  std::vector<RejectedSender> new_rejected_senders();
 
   int32_t participant_handle() const { return participant_; }
   int32_t publisher_handle() const { return publisher_; }
   int32_t subscriber_handle() const { return subscriber_; }
 
+  struct Impl;  // pins and rejections, shared by the readers (wire.cpp)
+  Impl& impl() { return *impl_; }
+
  private:
-  std::string run_id_, participant_id_;
+  std::string run_id_, participant_id_, guid_;
   int32_t participant_ = 0, publisher_ = 0, subscriber_ = 0;
+  std::unique_ptr<Impl> impl_;
 };
 
 /// A writer of one message type on its fixed topic with its fixed QoS.
@@ -167,14 +233,19 @@ class Reader {
   Reader& operator=(const Reader&) = delete;
 
   void on_data(std::function<void()> callback);
-  /// Everything received so far, oldest first, removed from the reader.
-  std::vector<Msg> take();
+  /// Everything received so far from pinned senders (Domain), oldest first, removed from the
+  /// reader; with `senders`, who sent each.
+  std::vector<Msg> take(std::vector<Sender>* senders = nullptr);
   /// Participant ids of the writers this reader has matched.
   std::vector<std::string> matched_writer_ids() const;
 
  private:
+  struct Publications;  // the matched publications' senders, and which one each id uses here
+  void install_listener();
+  Domain& domain_;
   int32_t reader_ = 0;
   std::function<void()> callback_;
+  std::unique_ptr<Publications> publications_;
 };
 
 /// Topic names (docs/interface.md).

@@ -1,0 +1,32 @@
+// A run's folder as `ffsr ctl` finds it: run.json (run id, domain, DDS configuration), the
+// control token that only the run's own user can read, and the per-user list of runs started.
+#pragma once
+
+#include <string>
+
+namespace ffsr {
+
+/// Creates `path` and its parents (each with `mode`); throws naming the one that failed.
+void make_dirs(const std::string& path, unsigned mode = 0755);
+
+/// run.json in `out_dir`: what `ffsr ctl` needs to reach the run.
+void write_run_json(const std::string& out_dir, const std::string& run_id, int domain_id, const std::string& scenario_path);
+
+/// A new unguessable token (128 bits from /dev/urandom, in hex), written to
+/// `out_dir`/control_token with mode 0600: only the user who started the run can read it, and
+/// the orchestrator obeys only requests that carry it.
+std::string create_control_token(const std::string& out_dir);
+/// Throws naming the file and why (e.g. another user's run: permission denied).
+std::string read_control_token(const std::string& out_dir);
+
+/// This user's own state folder: $XDG_RUNTIME_DIR/ffsr, else ~/.local/state/ffsr (mode 0700).
+std::string user_state_dir();
+/// Remembers that `run_id`'s results are in `out_dir` (for `ffsr ctl --run RUN_ID`).
+void remember_run(const std::string& run_id, const std::string& out_dir);
+/// The run `ffsr ctl` acts on by default, for this user only.
+void set_current_run(const std::string& run_id);
+/// The results folder of `run` (a run id this user started, or a results folder); without one,
+/// of this user's current run. Throws saying what is missing.
+std::string find_run_folder(const std::string& run);
+
+}  // namespace ffsr
