@@ -184,6 +184,15 @@ int main(int argc, char** argv) {
   int rc = 0;
 
   if (attack == "bad-commands" || attack == "follow") {
+    if (attack == "follow") {  // ready once the plant and the orchestrator would get every command
+      if (!matched(commands, std::stoul(get("command-readers", "2")), until)) {
+        std::fprintf(stderr, "rogue: the run's command readers never matched\n");
+        return 1;
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(std::stol(get("settle-ms", "1000"))));
+      std::printf("ready\n");
+      std::fflush(stdout);
+    }
     long done = 0;
     while (done < count && now_s() < until) {
       void* samples[16] = {nullptr};
