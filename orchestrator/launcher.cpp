@@ -1,6 +1,6 @@
 // ffsr: the launcher and control tool.
 //   ffsr run SCENARIO [--out DIR] [--run-id ID] [--paused] [--debug] [--quiet] [--no-mcap] [--in-process] [--pin-cpus]
-//   ffsr ctl pause|resume|step N|run-to T|stop|status|assign CH ID [--at-step K]|shadow CH ID|unshadow CH ID [--run ID]
+//   ffsr ctl pause|resume|step N|run-to T|stop|status|assign CH ID [--at-step K]|shadow CH ID|unshadow CH ID [--run ID|DIR]
 //   ffsr validate SCENARIO
 #include <fcntl.h>
 #include <sched.h>
@@ -40,7 +40,8 @@ const char* kUsage =
     "      start every process of the scenario (localhost-only DDS), show progress, write DIR\n"
     "      --pin-cpus: the plant alone on one CPU, the controllers and a low-priority orchestrator\n"
     "      on the others (faster for one run; not for several runs sharing a machine)\n"
-    "  ffsr ctl VERB [ARGS] [--run RUN_ID]   act on a running run:\n"
+    "  ffsr ctl VERB [ARGS] [--run RUN_ID|RESULTS_DIR]   act on a running run (default: the last one\n"
+    "      this user started; the request carries the token from the run's folder):\n"
     "      pause | resume | step N | run-to T_S | stop | status\n"
     "      assign CHANNEL CONTROLLER_ID [--at-step K] | shadow CHANNEL ID | unshadow CHANNEL ID\n"
     "  ffsr validate SCENARIO                check a scenario file and its controllers\n"
