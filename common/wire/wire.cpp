@@ -65,15 +65,22 @@ dds_sequence_bool seq_bool(Scratch& scratch, const std::vector<uint8_t>& v) {
   return s;
 }
 
-dds_sequence_string seq_str(Scratch& scratch, const std::vector<std::string>& v) {
-  scratch.string_arrays.emplace_back();
-  auto& arr = scratch.string_arrays.back();
-  for (const auto& x : v) arr.push_back(cstr(x));
-  dds_sequence_string s;
+// A C sequence of `items`, each converted by `convert`, in an array that `store` keeps alive
+// while the sample is written.
+template <class CSeq, class CItem, class Items, class Convert>
+CSeq c_seq(std::deque<std::vector<CItem>>& store, const Items& items, Convert convert) {
+  store.emplace_back();
+  auto& arr = store.back();
+  for (const auto& x : items) arr.push_back(convert(x));
+  CSeq s;
   s._maximum = s._length = static_cast<uint32_t>(arr.size());
   s._buffer = arr.data();
   s._release = false;
   return s;
+}
+
+dds_sequence_string seq_str(Scratch& scratch, const std::vector<std::string>& v) {
+  return c_seq<dds_sequence_string>(scratch.string_arrays, v, cstr);
 }
 
 std::vector<double> vec(const dds_sequence_double& s) { return std::vector<double>(s._buffer, s._buffer + s._length); }
@@ -99,14 +106,9 @@ ffsr_wire_Header to_c(const Header& h) {
 Header from_c(const ffsr_wire_Header& h) { return Header{str(h.run_id), h.epoch, h.step, h.t_ns, str(h.writer_id)}; }
 
 dds_sequence_ffsr_wire_ChannelAssignment to_c(Scratch& scratch, const Assignment& a) {
-  scratch.assignments.emplace_back();
-  auto& arr = scratch.assignments.back();
-  for (const auto& x : a) arr.push_back(ffsr_wire_ChannelAssignment{cstr(x.channel), cstr(x.active), seq_str(scratch, x.shadows)});
-  dds_sequence_ffsr_wire_ChannelAssignment s;
-  s._maximum = s._length = static_cast<uint32_t>(arr.size());
-  s._buffer = arr.data();
-  s._release = false;
-  return s;
+  return c_seq<dds_sequence_ffsr_wire_ChannelAssignment>(scratch.assignments, a, [&](const ChannelAssignment& x) {
+    return ffsr_wire_ChannelAssignment{cstr(x.channel), cstr(x.active), seq_str(scratch, x.shadows)};
+  });
 }
 Assignment from_c(const dds_sequence_ffsr_wire_ChannelAssignment& s) {
   Assignment a;
@@ -232,18 +234,11 @@ template <> struct Traits<CommandMsg> {
   static bool hello(const CommandMsg& m) { return m.header.step == kHelloStep && m.channels.empty(); }
   static void to(Scratch& sc, const CommandMsg& m, C& c) {
     c.header = to_c(m.header);
-    sc.commands.emplace_back();
-    auto& arr = sc.commands.back();
-    for (const auto& x : m.channels) arr.push_back(ffsr_wire_ChannelCommand{cstr(x.channel), seq(x.values)});
-    c.channels._maximum = c.channels._length = static_cast<uint32_t>(arr.size());
-    c.channels._buffer = arr.data();
-    c.channels._release = false;
-    sc.named.emplace_back();
-    auto& named = sc.named.back();
-    for (const auto& [name, value] : m.diagnostics) named.push_back(ffsr_wire_NamedValue{cstr(name), value});
-    c.diagnostics._maximum = c.diagnostics._length = static_cast<uint32_t>(named.size());
-    c.diagnostics._buffer = named.data();
-    c.diagnostics._release = false;
+    c.channels = c_seq<dds_sequence_ffsr_wire_ChannelCommand>(
+        sc.commands, m.channels, [](const ChannelCommand& x) { return ffsr_wire_ChannelCommand{cstr(x.channel), seq(x.values)}; });
+    c.diagnostics = c_seq<dds_sequence_ffsr_wire_NamedValue>(sc.named, m.diagnostics, [](const auto& d) {
+      return ffsr_wire_NamedValue{cstr(d.first), d.second};
+    });
     c.compute_ns = m.compute_ns;
   }
   static void from(const C& c, CommandMsg& m) {
@@ -266,22 +261,14 @@ template <> struct Traits<GrantMsg> {
   static void to(Scratch& sc, const GrantMsg& m, C& c) {
     c.header = to_c(m.header);
     c.revision = m.revision;
-    sc.sources.emplace_back();
-    auto& arr = sc.sources.back();
-    for (const auto& x : m.sources)
-      arr.push_back(ffsr_wire_ChannelSource{cstr(x.channel), static_cast<ffsr_wire_SourceKind>(x.kind), cstr(x.controller)});
-    c.sources._maximum = c.sources._length = static_cast<uint32_t>(arr.size());
-    c.sources._buffer = arr.data();
-    c.sources._release = false;
+    c.sources = c_seq<dds_sequence_ffsr_wire_ChannelSource>(sc.sources, m.sources, [](const ChannelSource& x) {
+      return ffsr_wire_ChannelSource{cstr(x.channel), static_cast<ffsr_wire_SourceKind>(x.kind), cstr(x.controller)};
+    });
     c.next_phase = cstr(m.next_phase);
     c.next_assignment = to_c(sc, m.next_assignment);
     c.stop = m.stop;
-    sc.pins.emplace_back();
-    auto& pins = sc.pins.back();
-    for (const auto& p : m.roster) pins.push_back(ffsr_wire_Pin{cstr(p.participant_id), cstr(p.participant_guid)});
-    c.roster._maximum = c.roster._length = static_cast<uint32_t>(pins.size());
-    c.roster._buffer = pins.data();
-    c.roster._release = false;
+    c.roster = c_seq<dds_sequence_ffsr_wire_Pin>(
+        sc.pins, m.roster, [](const Pin& p) { return ffsr_wire_Pin{cstr(p.participant_id), cstr(p.participant_guid)}; });
   }
   static void from(const C& c, GrantMsg& m) {
     m.header = from_c(c.header);
