@@ -8,12 +8,14 @@ under the attacker's GUID and host in summary.json and logged once per sender; t
 with the state log of a clean run, and nobody is blamed. `ffsr ctl` reaches a run only with the
 token in its folder (mode 0600) and only for the user who started it; a second run with a live
 run's id is refused before it starts anything, naming the live run's processes and host."""
+import copy
 import json
 import os
 import shutil
 import socket
 import stat
 import subprocess
+import time
 
 import harness as h
 
@@ -111,4 +113,48 @@ for proc in ("plant", "orchestrator", "joint_pd", "attitude_pd"):
     log = open(os.path.join(out_dir, "logs", proc + ".log")).read()
     lines = [l for l in log.splitlines() if "rejected a sample" in l and sent.get("participant_guid", "?") in l]
     h.check(len(lines) == 1 and HOST in lines[0], "%s logged the attacker once, with its GUID and host" % proc, log[-1500:])
+
+# ---- a controller that joins after the start is pinned through the orchestrator ----
+# Started by hand once the run waits at step 0, joint_pd_b is pinned by the orchestrator and
+# named in the roster of the grant before the one that first assigns it; the plant then counts
+# its commands (without the roster it would reject them, and the run would end in a fault).
+late = h.load_default()
+b = copy.deepcopy(late["controllers"][1])
+b["id"] = "joint_pd_b"
+b["params"]["kp"] = [40, 40, 15]
+late["controllers"].append(b)
+late_path = h.write_scenario(d, "late", late)
+late_out = os.path.join(d, "late")
+late_rid = h.run_id("late")
+
+
+def start(*cmd):
+    return subprocess.Popen([os.path.join(h.BIN, cmd[0]), "--scenario", late_path, "--run-id", late_rid] + list(cmd[1:]),
+                            env=h.ENV, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+
+
+procs = [start("ffsr-orchestrator", "--out", late_out, "--paused"), start("ffsr-plant"),
+         start("ffsr-controller", "--id", "attitude_pd"), start("ffsr-controller", "--id", "joint_pd")]
+h.wait_until_paused(late_rid)
+procs.append(start("ffsr-controller", "--id", "joint_pd_b"))
+until = time.time() + 30
+while time.time() < until:  # until it has announced itself and its commands reach both
+    r = h.ffsr("ctl", "assign", "joints", "joint_pd_b", "--at-step", "100", "--run", late_rid)
+    if r.returncode == 0 or "try again" not in r.stderr and "not announced" not in r.stderr:
+        break
+    time.sleep(0.1)
+h.check(r.returncode == 0, "a controller started after the start is accepted for a swap: " + (r.stdout + r.stderr).strip())
+h.ffsr("ctl", "resume", "--run", late_rid, check=True)
+code = procs[0].wait(timeout=120)
+for q in procs[1:]:
+    try:
+        q.wait(timeout=10)
+    except subprocess.TimeoutExpired:
+        q.kill()
+s = h.read_summary(late_out)
+joints = [(x["controller"], x["first_step"]) for x in (s or {}).get("assignments", []) if x["channel"] == "joints"]
+h.check(code == 0 and s and s["end_reason"] == "completed" and s["faults"] == [] and joints == [("joint_pd", 0), ("joint_pd_b", 100)]
+        and s["rejected_samples"] == 0,
+        "the late controller drives the joints from step 100, counted by the plant, nothing rejected (%s)" % joints,
+        procs[0].stdout.read()[-2000:])
 h.done()
