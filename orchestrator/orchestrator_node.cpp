@@ -74,11 +74,6 @@ OrchestratorNode::OrchestratorNode(const Scenario& scenario, const OrchestratorO
   if (access((options.out_dir + "/run.json").c_str(), F_OK) != 0)  // started by hand, not by `ffsr run`
     write_run_json(options.out_dir, options.run_id, scenario.runtime.domain_id, options.scenario_path);
   control_token_ = create_control_token(options.out_dir);
-  try {
-    remember_run(options.run_id, options.out_dir);
-  } catch (const std::exception& e) {  // `ffsr ctl --run DIR` still works
-    spdlog::warn("orchestrator: {}", e.what());
-  }
   created_s_ = wall_seconds();
   state_reader_.on_data([this] { on_states(); });
   command_reader_.on_data([this] { on_commands(); });
@@ -195,6 +190,13 @@ bool OrchestratorNode::barrier(std::string* missing) const {
 
 void OrchestratorNode::start() {
   started_s_ = wall_seconds();
+  // Only now: a second orchestrator of a live run id gives up before this, and must not make
+  // `ffsr ctl --run ID` find its folder instead of the live run's.
+  try {
+    remember_run(options_.run_id, options_.out_dir);
+  } catch (const std::exception& e) {  // `ffsr ctl --run DIR` still works
+    spdlog::warn("orchestrator: {}", e.what());
+  }
   mode_ = options_.start_paused ? Mode::Paused : Mode::Running;
   next_phase_ = scenario_.phases.front().name;
   wire::GrantMsg g;
@@ -425,11 +427,19 @@ void OrchestratorNode::log_new_rejections() {
   for (size_t i = 0; i < statuses; ++i)
     domain_.reject(from[i], wire::topic_name<wire::RunStatusMsg>(), "a run status not written by this orchestrator");
   // One event per sender, at its first rejection; the summary counts them all.
-  for (const auto& r : domain_.new_rejected_senders())
+  std::string twin;
+  for (const auto& r : domain_.new_rejected_senders()) {
     log_event("rejected", last_state_step_, {{"sender", r.sender.name()}, {"participant_guid", r.sender.participant_guid},
                                              {"writer_guid", r.sender.writer_guid}, {"claims", r.sender.claimed_id}, {"host", r.sender.host},
                                              {"pid", r.sender.pid}, {"topic", r.by_topic.begin()->first},
                                              {"reason", r.first_reason}});
+    if (r.sender.name() == kOrchestratorId) twin = r.sender.describe();
+  }
+  // Another orchestrator writes in this run's partition, so a run with this id is live (started
+  // by hand: `ffsr run` checks before it starts anything). Not started yet, this one leaves it be.
+  if (mode_ == Mode::Waiting && !twin.empty())
+    finish("error", "run " + options_.run_id + " is already live: another orchestrator, " + twin +
+                        ", writes in its partition; not starting a second run with that id");
 }
 
 std::vector<wire::Pin> OrchestratorNode::roster() const {

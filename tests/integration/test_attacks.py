@@ -7,7 +7,8 @@ joint_pd with a NaN Command for each of 30 steps. Every sample is rejected by se
 under the attacker's GUID and host in summary.json and logged once per sender; the run completes
 with the state log of a clean run, and nobody is blamed. `ffsr ctl` reaches a run only with the
 token in its folder (mode 0600) and only for the user who started it; a second run with a live
-run's id is refused before it starts anything, naming the live run's processes and host."""
+run's id is refused before it starts anything, naming the live run's processes and host (and a
+second orchestrator started by hand gives up, naming the live one)."""
 import copy
 import json
 import os
@@ -37,6 +38,15 @@ r = h.ffsr("run", scenario, "--out", second, "--run-id", rid, "--quiet", timeout
 h.check(r.returncode == 1 and "already live" in r.stderr and all(w in r.stderr for w in ("plant", "orchestrator", "joint_pd", HOST))
         and not os.path.exists(second),
         "a second run with the live run's id is refused, naming its processes and host, with no folder written", r.stderr)
+
+# Started by hand, a second orchestrator of the live run id hears the live one and gives up.
+twin_out = os.path.join(d, "twin")
+twin = subprocess.run([os.path.join(h.BIN, "ffsr-orchestrator"), "--scenario", scenario, "--run-id", rid, "--out", twin_out],
+                      env=h.ENV, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, timeout=60)
+ts = h.read_summary(twin_out)
+h.check(twin.returncode == 1 and ts and ts["end_reason"] == "error" and "already live" in ts["end_detail"] and HOST in ts["end_detail"],
+        "a second orchestrator started by hand with the live run's id gives up, naming the live one: %s"
+        % (ts and ts["end_detail"]), twin.stdout[-1500:])
 
 # ---- ffsr ctl: the token, per user ----
 token_path = os.path.join(out_dir, "control_token")
