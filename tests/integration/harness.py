@@ -178,6 +178,19 @@ def wait_until_paused(rid, timeout=30):
     raise AssertionError("run %s never reached its start" % rid)
 
 
+def wait_run(procs, timeout=120):
+    """Hand-started processes of a run, the orchestrator first: waits for it, then gives the others
+    10 s each to leave by themselves (they do on its stop grant) before killing them; returns the
+    orchestrator's exit code."""
+    code = procs[0].wait(timeout=timeout)
+    for p in procs[1:]:
+        try:
+            p.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            p.kill()
+    return code
+
+
 def kill_quietly(pid, sig=signal.SIGKILL):
     try:
         os.kill(pid, sig)

@@ -155,12 +155,7 @@ while time.time() < until:  # until it has announced itself and its commands rea
     time.sleep(0.1)
 h.check(r.returncode == 0, "a controller started after the start is accepted for a swap: " + (r.stdout + r.stderr).strip())
 h.ffsr("ctl", "resume", "--run", late_rid, check=True)
-code = procs[0].wait(timeout=120)
-for q in procs[1:]:
-    try:
-        q.wait(timeout=10)
-    except subprocess.TimeoutExpired:
-        q.kill()
+code = h.wait_run(procs)
 s = h.read_summary(late_out)
 joints = [(x["controller"], x["first_step"]) for x in (s or {}).get("assignments", []) if x["channel"] == "joints"]
 h.check(code == 0 and s and s["end_reason"] == "completed" and s["faults"] == [] and joints == [("joint_pd", 0), ("joint_pd_b", 100)]
