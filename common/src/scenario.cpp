@@ -77,8 +77,16 @@ std::string idx(const std::string& path, std::size_t i) { return path + "[" + st
 std::string shown(const std::string& path) { return path.empty() ? "(root)" : path; }
 
 bool is_identifier(const std::string& s) {
-  if (s.empty()) return false;
+  if (s.empty() || s.size() > kMaxNameLength) return false;
   return std::all_of(s.begin(), s.end(), [](unsigned char c) { return std::isalnum(c) || c == '_'; });
+}
+
+// The scenario name starts the results folder's name: no '/', no leading '.' ("..", hidden
+// folders), nothing a shell or a terminal would read as more than one word or line.
+bool is_run_name(const std::string& s) {
+  if (s.empty() || s.size() > kMaxNameLength || s[0] == '.') return false;
+  return std::all_of(s.begin(), s.end(),
+                     [](unsigned char c) { return std::isalnum(c) || c == '_' || c == '.' || c == '-'; });
 }
 
 bool ends_with(const std::string& s, const std::string& suffix) {
@@ -118,11 +126,7 @@ class CheckingSax {
   bool string(string_t&) { return value(); }
   bool binary(binary_t&) { return value(); }
 
-  bool start_object(std::size_t) {
-    value();
-    frames_.push_back(Frame{true, {}, -1, {}});
-    return true;
-  }
+  bool start_object(std::size_t) { return open(true); }
   bool key(string_t& k) {
     Frame& f = frames_.back();
     f.key = k;
@@ -138,11 +142,7 @@ class CheckingSax {
     frames_.pop_back();
     return true;
   }
-  bool start_array(std::size_t) {
-    value();
-    frames_.push_back(Frame{false, {}, -1, {}});
-    return true;
-  }
+  bool start_array(std::size_t) { return open(false); }
   bool end_array() {
     frames_.pop_back();
     return true;
@@ -174,6 +174,18 @@ class CheckingSax {
 
   bool value() {
     if (!frames_.empty() && !frames_.back().object) ++frames_.back().index;
+    return true;
+  }
+  // Stops the parse at the first level too deep, before any DOM of that depth exists.
+  bool open(bool object) {
+    value();
+    if (frames_.size() >= static_cast<std::size_t>(kMaxNestingDepth)) {
+      error_key = path(false);
+      error_what = "arrays and objects nested at most " + std::to_string(kMaxNestingDepth) + " deep";
+      error_got = "a level deeper";
+      return false;
+    }
+    frames_.push_back(Frame{object, {}, -1, {}});
     return true;
   }
   // pending: the value being read has not been announced yet (array index + 1).
@@ -271,7 +283,15 @@ class Reader {
   }
   std::string identifier(const json& v, const std::string& path) const {
     if (!v.is_string() || !is_identifier(v.get_ref<const std::string&>()))
-      fail(path, "a name of letters, digits and _", describe(v));
+      fail(path, "a name of letters, digits and _ (at most " + std::to_string(kMaxNameLength) + " characters)", describe(v));
+    return v.get<std::string>();
+  }
+  std::string run_name(const json& v, const std::string& path) const {
+    if (!v.is_string() || !is_run_name(v.get_ref<const std::string&>()))
+      fail(path,
+           "a name of letters, digits, _, . and - (1 to " + std::to_string(kMaxNameLength) +
+               " characters, not starting with .)",
+           describe(v));
     return v.get<std::string>();
   }
   bool boolean(const json& v, const std::string& path) const {
@@ -879,15 +899,35 @@ RuntimeSpec read_runtime(const Reader& r, const json& v, const std::string& p) {
   return rt;
 }
 
+/// dt_s and max_time_s, bounded so that a run has at least one step and t_ns = k * dt_ns
+/// (step_time_ns) fits in int64 for every step up to the one past the end.
+void read_times(const Reader& r, const json& root, Scenario& s) {
+  const json& dt = r.required(root, "", "dt_s");
+  s.dt_s = r.positive(dt, "dt_s");
+  if (s.dt_s < kMinStepS)
+    r.fail("dt_s", "at least " + describe(json(kMinStepS)) + " s (t_ns counts whole nanoseconds)", describe(dt));
+  const json* max = Reader::optional(root, "max_time_s");
+  if (max) {
+    s.max_time_s = r.positive(*max, "max_time_s");
+    if (s.max_time_s > kMaxTimeS)
+      r.fail("max_time_s", "at most " + describe(json(kMaxTimeS)) + " s (t_ns must fit in int64)", describe(*max));
+  }
+  // The run ends at the first step with t >= max_time_s - dt_s / 2: none for a shorter run.
+  if (s.max_time_s < s.dt_s) {
+    const std::string why = " for a run of at least one step";
+    if (max) r.fail("max_time_s", "at least dt_s (" + describe(dt) + " s)" + why, describe(*max));
+    r.fail("dt_s", "at most max_time_s (" + describe(json(s.max_time_s)) + " s, the default)" + why, describe(dt));
+  }
+}
+
 Scenario read_scenario(const Reader& r, const json& root) {
   r.object(root, "",
            {"name", "dt_s", "max_time_s", "robot", "initial_state", "target", "plant", "controllers", "channels",
             "phases", "schedule", "runtime"});
   Scenario s;
   s.file = r.file();
-  s.name = r.string(r.required(root, "", "name"), "name");
-  s.dt_s = r.positive(r.required(root, "", "dt_s"), "dt_s");
-  if (const json* m = Reader::optional(root, "max_time_s")) s.max_time_s = r.positive(*m, "max_time_s");
+  s.name = r.run_name(r.required(root, "", "name"), "name");
+  read_times(r, root, s);
   s.robot = read_robot(r, r.required(root, "", "robot"), "robot");
   if (const json* i = Reader::optional(root, "initial_state")) {
     s.initial = read_initial(r, *i, "initial_state", s.robot);

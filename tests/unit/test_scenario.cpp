@@ -1,6 +1,7 @@
 // Scenario loading: the default file loads to the expected values, and every kind of bad
 // input is rejected with a one-line "FILE: KEY: expected WHAT, got GOT" naming the key.
 #include "ffsr/scenario.hpp"
+#include "ffsr/protocol.hpp"
 
 #include <gtest/gtest.h>
 
@@ -652,6 +653,89 @@ TEST(ScenarioBad, UnknownControllerType) {
     EXPECT_EQ(std::string(e.what()),
               std::string(kFile) + ": controllers[1].type: expected one of attitude_pd, joint_pd, got \"foo\"");
   }
+}
+
+// ---------------------------------------------------------------------------------------
+// Limits: no file can crash the loader, make a path outside the results folder, or overflow t_ns
+
+namespace {
+/// `depth` arrays around a number, as text: a DOM that deep could not even be destroyed.
+std::string nested(std::size_t depth) { return std::string(depth, '[') + "1" + std::string(depth, ']'); }
+std::string repeated(const std::string& s, std::size_t n) {
+  std::string out;
+  for (std::size_t i = 0; i < n; ++i) out += s;
+  return out;
+}
+}  // namespace
+
+TEST(ScenarioLimits, NestingDeeperThanTheLimitIsRefusedAtTheLevelThatExceedsIt) {
+  const std::size_t limit = ffsr::kMaxNestingDepth;
+  std::string text = default_json().dump();
+  const std::string from = "\"name\":\"pd_reach\"";
+  const auto at = text.find(from);
+  ASSERT_NE(at, std::string::npos);
+  // "name" is one level down from the root object: its arrays make levels 2, 3, ...
+  auto with_name = [&](const std::string& value) { return std::string(text).replace(at, from.size(), "\"name\":" + value); };
+  const std::string deepest_key = "name" + repeated("[0]", limit - 1);  // the array at level `limit` + 1
+
+  std::string m = error_of_text(with_name(nested(limit - 1)));
+  EXPECT_TRUE(RejectedAt(m, "name")) << m;  // deep enough to parse, then not a name
+  EXPECT_FALSE(contains(m, "nested")) << m;
+  for (std::size_t depth : {limit, std::size_t{200000}}) {
+    m = error_of_text(with_name(nested(depth)));
+    EXPECT_TRUE(RejectedAt(m, deepest_key)) << m;
+    EXPECT_TRUE(contains(m, "expected arrays and objects nested at most 64 deep")) << m;
+  }
+  m = error_of_text(nested(200000));
+  EXPECT_TRUE(RejectedAt(m, repeated("[0]", limit))) << m;
+}
+
+TEST(ScenarioLimits, RunNameIsSafeInAPath) {
+  for (const std::string& bad : std::vector<std::string>{"", "../x", "a/b", ".hidden", "a\nb", "a b", "na\xc3\xafve", std::string(65, 'a')}) {
+    json j = default_json();
+    j["name"] = bad;
+    const std::string m = error_of(j);
+    EXPECT_TRUE(RejectedAt(m, "name")) << m;
+    EXPECT_TRUE(contains(m, "expected a name of letters, digits, _, . and - (1 to 64 characters, not starting with .)")) << m;
+  }
+  for (const std::string& good : std::vector<std::string>{"pd_reach", "run-1.v2_A", "x.", std::string(64, 'a')}) {
+    json j = default_json();
+    j["name"] = good;
+    EXPECT_EQ(error_of(j), "") << good;
+  }
+}
+
+TEST(ScenarioLimits, IdsBecomeFileNamesAndAreBounded) {
+  json j = default_json();
+  j["controllers"][0]["id"] = std::string(65, 'a');
+  EXPECT_TRUE(RejectedAt(error_of(j), "controllers[0].id")) << error_of(j);
+  j = default_json();
+  j["robot"]["links"][0]["name"] = std::string(65, 'l');
+  EXPECT_TRUE(RejectedAt(error_of(j), "robot.links[0].name")) << error_of(j);
+}
+
+TEST(ScenarioLimits, TimesThatGiveNoStepOrOverflowTNsAreRefusedAtTheirKey) {
+  auto with = [](const std::string& key, double value, bool drop_max = false) {
+    json j = default_json();
+    j[key] = value;
+    if (drop_max) j.erase("max_time_s");
+    return error_of(j);
+  };
+  EXPECT_TRUE(RejectedAt(with("dt_s", 1e-10), "dt_s")) << with("dt_s", 1e-10);         // rounds to 0 ns
+  EXPECT_TRUE(RejectedAt(with("dt_s", 1e10), "max_time_s")) << with("dt_s", 1e10);     // 0 steps
+  EXPECT_TRUE(RejectedAt(with("dt_s", 100, true), "dt_s")) << with("dt_s", 100, true);  // past the default 60 s
+  EXPECT_TRUE(contains(with("dt_s", 100, true), "at most max_time_s (60.0 s, the default)")) << with("dt_s", 100, true);
+  EXPECT_TRUE(RejectedAt(with("max_time_s", 0.001), "max_time_s")) << with("max_time_s", 0.001);
+  EXPECT_TRUE(RejectedAt(with("max_time_s", 1e10), "max_time_s")) << with("max_time_s", 1e10);
+  EXPECT_EQ(with("max_time_s", 0.01), "");  // exactly one step
+
+  // At the bounds, the step past the end is still a whole, positive number of nanoseconds.
+  json j = default_json();
+  j["dt_s"] = ffsr::kMinStepS;
+  j["max_time_s"] = ffsr::kMaxTimeS;
+  const Scenario s = ffsr::parse_scenario(j.dump(), kFile);
+  const auto past_end = static_cast<int64_t>(s.max_time_s / s.dt_s) + 2;
+  EXPECT_EQ(ffsr::step_time_ns(past_end, s.dt_s), past_end);
 }
 
 // ---------------------------------------------------------------------------------------

@@ -4,6 +4,7 @@
 #pragma once
 
 #include <array>
+#include <cstddef>
 #include <map>
 #include <optional>
 #include <stdexcept>
@@ -19,6 +20,19 @@ class ScenarioError : public std::runtime_error {
  public:
   using std::runtime_error::runtime_error;
 };
+
+// Limits the loader enforces, so that no file can crash a process or overflow a clock.
+/// Arrays and objects nested deeper than this are refused before any JSON value is built:
+/// nlohmann's dump and destructor recurse once per level. The scenarios use 8.
+constexpr int kMaxNestingDepth = 64;
+/// The scenario `name` and every id or name become parts of file names (results folder,
+/// logs/<id>.log, diagnostics_<id>.csv), which Linux caps at 255 bytes.
+constexpr std::size_t kMaxNameLength = 64;
+/// max_time_s at most this (about 31.7 years): every t_ns = k * dt_ns of a run then stays far
+/// inside int64 (9.2e18 ns), with room for the step past the end.
+constexpr double kMaxTimeS = 1e9;
+/// dt_s at least this: t_ns counts whole nanoseconds, and a smaller step rounds to 0 ns.
+constexpr double kMinStepS = 1e-9;
 
 /// Free-floating base (thesis body 0). Inertia is about the base CM, in the base frame.
 struct BaseSpec {
