@@ -49,9 +49,9 @@ std::string one_line(const std::string& s) {
   return out;
 }
 
-/// A JSON value as it would appear in the file, shortened if long.
-std::string describe(const json& v) {
-  std::string s = v.dump(-1, ' ', false, json::error_handler_t::replace);
+/// Anything from the file that a message quotes (a value, a key, a token) is cut to 60
+/// characters, so that a message stays a line even when the file holds a 100 kB string.
+std::string shortened(std::string s) {
   constexpr std::size_t kMax = 60;
   if (s.size() > kMax) {
     std::size_t cut = kMax - 3;
@@ -60,6 +60,9 @@ std::string describe(const json& v) {
   }
   return s;
 }
+
+/// A JSON value as it would appear in the file, shortened if long.
+std::string describe(const json& v) { return shortened(v.dump(-1, ' ', false, json::error_handler_t::replace)); }
 
 std::string as_json_string(const std::string& s) { return describe(json(s)); }
 
@@ -72,7 +75,9 @@ std::string join(const std::vector<std::string>& items, const std::string& sep =
   return out;
 }
 
-std::string sub(const std::string& path, const std::string& key) { return path.empty() ? key : path + "." + key; }
+std::string sub(const std::string& path, const std::string& key) {
+  return path.empty() ? shortened(key) : path + "." + shortened(key);
+}
 std::string idx(const std::string& path, std::size_t i) { return path + "[" + std::to_string(i) + "]"; }
 std::string shown(const std::string& path) { return path.empty() ? "(root)" : path; }
 
@@ -151,12 +156,16 @@ class CheckingSax {
     if (ex.id == 406) {  // number overflow: the value would be +-inf
       error_key = path(true);
       error_what = "a finite number";
-      error_got = last_token;
+      error_got = shortened(last_token);
       return false;
     }
     std::string msg = ex.what();
     const auto close = msg.find("] ");
     if (msg.rfind("[json.exception.", 0) == 0 && close != std::string::npos) msg = msg.substr(close + 2);
+    // The token read is all of an unterminated or invalid string, up to the whole file.
+    const std::string read = "last read: '" + last_token + "'";
+    if (const auto at = msg.find(read); at != std::string::npos)
+      msg.replace(at, read.size(), "last read: '" + shortened(last_token) + "'");
     error_key = "(json)";
     error_what = "valid JSON";
     error_got = msg;
@@ -272,9 +281,13 @@ class Reader {
       return static_cast<long>(u);
     }
     const double d = v.get<double>();  // e.g. 20.0 or 3e2: accepted when integral
-    if (!std::isfinite(d) || d != std::floor(d) || d < static_cast<double>(lo) || d > static_cast<double>(hi))
-      fail(path, what, describe(v));
-    return static_cast<long>(d);
+    // The cast is undefined outside long's range, and hi = LONG_MAX rounds up to 2^63 as a
+    // double: test against 2^63 itself (exact), then the bounds as longs.
+    const double two_63 = -static_cast<double>(std::numeric_limits<long>::min());
+    if (!std::isfinite(d) || d != std::floor(d) || d < -two_63 || d >= two_63) fail(path, what, describe(v));
+    const long i = static_cast<long>(d);
+    if (i < lo || i > hi) fail(path, what, describe(v));
+    return i;
   }
   std::string string(const json& v, const std::string& path, bool non_empty = true) const {
     if (!v.is_string() || (non_empty && v.get_ref<const std::string&>().empty()))
@@ -336,7 +349,7 @@ class Reader {
   }
   Vec3 axis(const json& v, const std::string& path) const {
     Vec3 a = vec3(v, path);
-    const double norm = std::sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2]);
+    const double norm = std::hypot(a[0], a[1], a[2]);  // scaled: no overflow or underflow of the squares
     if (!(norm > 0) || !std::isfinite(norm)) fail(path, "a non-zero axis", describe(v));
     for (double& c : a) c /= norm;
     return a;

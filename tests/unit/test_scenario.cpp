@@ -714,6 +714,51 @@ TEST(ScenarioLimits, IdsBecomeFileNamesAndAreBounded) {
   EXPECT_TRUE(RejectedAt(error_of(j), "robot.links[0].name")) << error_of(j);
 }
 
+TEST(ScenarioLimits, IntegersAsLargeAsTwoToThe63AreOutOfRangeNotWrappedAround) {
+  // 2^63 is LONG_MAX + 1: as a double it once passed the range test and was cast to LONG_MIN.
+  for (double step : {9223372036854775808.0, -9223372036854775808.0, 1e19, 2.5}) {
+    json j = default_json();
+    j["schedule"] = json::array({{{"step", step}, {"channel", "joints"}, {"controller", "joint_pd"}}});
+    EXPECT_TRUE(RejectedAt(error_of(j), "schedule[0].step")) << step << ": " << error_of(j);
+  }
+  json j = default_json();
+  j["schedule"] = json::array({{{"step", 9.2e18}, {"channel", "joints"}, {"controller", "joint_pd"}}});
+  EXPECT_EQ(ffsr::parse_scenario(j.dump(), kFile).schedule[0].step, 9200000000000000000L);
+}
+
+TEST(ScenarioLimits, AxesOfHugeOrTinyComponentsAreNormalisedNotCalledZero) {
+  json j = default_json();
+  j["robot"]["wheels"][0]["axis"] = {1e300, 0, 1e300};  // squares overflow to inf
+  j["robot"]["wheels"][1]["axis"] = {0, 1e-300, 0};      // squares underflow to 0
+  const Scenario s = ffsr::parse_scenario(j.dump(), kFile);
+  EXPECT_NEAR(s.robot.wheels[0].axis[0], std::sqrt(0.5), 1e-15);
+  EXPECT_NEAR(s.robot.wheels[0].axis[2], std::sqrt(0.5), 1e-15);
+  EXPECT_EQ(s.robot.wheels[1].axis, (ffsr::Vec3{0, 1, 0}));
+}
+
+TEST(ScenarioLimits, LongKeysAndTokensAreCutInTheMessage) {
+  const std::string longest = std::string(57, 'k') + "...";  // 60 characters
+  json j = default_json();
+  j[std::string(100000, 'k')] = 1;
+  std::string m = error_of(j);
+  EXPECT_TRUE(RejectedAt(m, longest)) << m.substr(0, 200);
+  EXPECT_LT(m.size(), 300u);
+
+  std::string text = default_json().dump();
+  text.insert(text.find("\"pd_reach\"") + 1, std::string(100000, 's') + "\\q");  // an invalid escape
+  m = error_of_text(text);
+  EXPECT_TRUE(RejectedAt(m, "(json)")) << m.substr(0, 200);
+  EXPECT_TRUE(contains(m, "last read: '\"" + std::string(56, 's') + "...'")) << m.substr(0, 300);
+  EXPECT_LT(m.size(), 300u);
+
+  text = default_json().dump();
+  const auto at = text.find("\"dt_s\":") + 7;
+  text.replace(at, text.find(',', at) - at, std::string(100000, '9') + "e99999");
+  m = error_of_text(text);
+  EXPECT_TRUE(RejectedAt(m, "dt_s")) << m.substr(0, 200);
+  EXPECT_EQ(m, std::string(kFile) + ": dt_s: expected a finite number, got " + std::string(57, '9') + "...");
+}
+
 TEST(ScenarioLimits, TimesThatGiveNoStepOrOverflowTNsAreRefusedAtTheirKey) {
   auto with = [](const std::string& key, double value, bool drop_max = false) {
     json j = default_json();
