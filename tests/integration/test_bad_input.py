@@ -17,7 +17,10 @@ good = h.load_default()
 def bad(name, mutate, key):
     s = copy.deepcopy(good)
     mutate(s)
-    path = h.write_scenario(d, name, s)
+    refused(name, h.write_scenario(d, name, s), key)
+
+
+def refused(name, path, key):
     out = os.path.join(d, "out_" + name)
     p = h.ffsr("run", path, "--out", out, timeout=30)
     lines = [l for l in p.stderr.splitlines() if l.strip()]
@@ -41,6 +44,12 @@ bad("no_way_out", no_way_out, "phases")
 bad("param_size", lambda s: s["controllers"][1]["params"].__setitem__("kp", [1, 2]), "controllers[1].params.kp")
 bad("unknown_param", lambda s: s["controllers"][1]["params"].__setitem__("kq", [1, 2, 3]), "controllers[1].params.kq")
 bad("bad_policy", lambda s: s.__setitem__("channels", {"joints": {"fault_policy": "pray"}}), "channels.joints.fault_policy")
+bad("name_outside_results", lambda s: s.__setitem__("name", "../x"), "name")
+bad("no_step", lambda s: s.__setitem__("dt_s", 1e10), "max_time_s")
+deep = os.path.join(d, "deep.json")  # crashed the loader (SIGSEGV) before the nesting limit
+with open(deep, "w") as f:
+    f.write('{"name": ' + "[" * 200000 + "]" * 200000 + "}")
+refused("deep", deep, "name[0][0]")
 
 # Rejected samples: a rogue participant sends commands from a stranger, from another run,
 # for a stale step and with non-finite values. The run must not notice them.
