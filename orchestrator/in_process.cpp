@@ -101,13 +101,17 @@ int run_in_process(const Scenario& scenario, const std::string& scenario_path, c
     }
 
     for (const auto& ca : assignment) {
+      extend_span(assignment_log[ca.channel], ca.active, k);
+      if (ca.active == kZeroSource) {  // a channel the phase leaves out
+        std::fill(torques[ca.channel].begin(), torques[ca.channel].end(), 0.0);
+        continue;
+      }
       const auto* values = command_values(commands.at(ca.active), ca.channel);
       if (!values) throw std::runtime_error("controller " + ca.active + " does not drive " + ca.channel);
       torques[ca.channel] = *values;
-      extend_span(assignment_log[ca.channel], ca.active, k);
     }
     const wire::Assignment next = assignment_for(d.next, k + 1);
-    plant.set_torques(torques["joints"], torques["wheels"]);
+    plant.set_torques(applied_joint_torques(torques), torques["wheels"]);
     plant.advance_to(step_time_s(k + 1, scenario.dt_s));
     phase = d.next;
     assignment = next;

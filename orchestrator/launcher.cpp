@@ -262,6 +262,7 @@ void plot_overview(const std::string& out, bool quiet) {
 std::string channel_role(const std::string& channel) {
   if (channel == "wheels") return "attitude (wheels)";
   if (channel == "joints") return "arm (joints)";
+  if (channel == kJointForceChannel) return "force (joint_force)";
   return channel;
 }
 

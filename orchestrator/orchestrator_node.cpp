@@ -56,7 +56,8 @@ OrchestratorNode::OrchestratorNode(const Scenario& scenario, const OrchestratorO
       status_watch_(domain_) {
   // Required at the start: every controller a phase, a schedule entry or a failover names.
   for (const auto& phase : scenario.phases) {
-    for (const auto& [ch, id] : phase.assign) required_.insert(id);
+    for (const auto& [ch, id] : phase.assign)
+      if (id != kUnassignedZero) required_.insert(id);
     for (const auto& [ch, ids] : phase.shadow) required_.insert(ids.begin(), ids.end());
   }
   for (const auto& [name, ch] : scenario.channels)

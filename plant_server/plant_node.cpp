@@ -175,7 +175,7 @@ void PlantNode::integrate(const std::vector<wire::ChannelSource>& sources) {
     }
   }
   trace_.mark(step_, "integrate_begin");
-  model_.set_torques(torques["joints"], torques["wheels"]);
+  model_.set_torques(applied_joint_torques(torques), torques["wheels"]);
   last_applied_ = std::move(torques);
   model_.advance_to(step_time_s(step_ + 1, scenario_.dt_s));
   trace_.mark(step_, "integrate_end");

@@ -3,7 +3,8 @@
 
     ffsr-overview RESULTS_DIR [--out FILE]      (`ffsr run` calls it unless --no-plot)
 
-Panels, each with the phases shaded: the base attitude (Euler angles of the scenario's
+Panels, each with the phases shaded (joint torques are what the plant applied: the arm's and,
+where a force controller drives joint_force, its part too): the base attitude (Euler angles of the scenario's
 sequence, deg); the end-effector distance to the grapple point (a scenario with a target) or
 to where it ends (one without); the contact force against the desired force (with a target
 and a force-controlled capture); the wheel and the joint torques with their limits.
@@ -92,8 +93,10 @@ def main(argv):
         print("ffsr-overview: %s has no state rows; nothing to plot" % d, file=sys.stderr)
         return 1
     has_target = "grapple_x" in s
+    # The force loop's controller: a capture_hybrid whole, or the part of it on joint_force.
     force_diag = os.path.join(d, "diagnostics_" + next(
-        (c["id"] for c in scenario.get("controllers", []) if c.get("type") == "capture_hybrid"), "") + ".csv")
+        (c["id"] for c in scenario.get("controllers", []) if c.get("type") == "capture_hybrid"
+         and c.get("params", {}).get("loop", "both") != "motion"), "") + ".csv")
     force = read_csv(force_diag) if has_target and os.path.exists(force_diag) else None
 
     panels = ["attitude", "distance"] + (["force"] if force else []) + ["wheels", "joints"]

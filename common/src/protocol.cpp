@@ -103,4 +103,12 @@ std::vector<wire::ChannelSource> sources_of(const wire::Assignment& assignment) 
   return sources;
 }
 
+std::vector<double> applied_joint_torques(const std::map<std::string, std::vector<double>>& torques) {
+  std::vector<double> tau = torques.count("joints") ? torques.at("joints") : std::vector<double>{};
+  auto force = torques.find(kJointForceChannel);
+  if (force != torques.end())
+    for (size_t i = 0; i < tau.size() && i < force->second.size(); ++i) tau[i] += force->second[i];
+  return tau;
+}
+
 }  // namespace ffsr

@@ -770,6 +770,10 @@ PhaseSpec read_phase(const Reader& r, const json& v, const std::string& p, const
   r.object(assign, ap, known_channels());
   for (const auto& ch : known_channels()) {
     const json* id = Reader::optional(assign, ch);
+    if (!id && ch == kJointForceChannel) {  // optional: zero unless a force controller drives it
+      ph.assign[ch] = kUnassignedZero;
+      continue;
+    }
     if (!id) r.missing(ap, "a controller for channel \"" + ch + "\"");
     ph.assign[ch] = controller_ref(r, *id, sub(ap, ch), cs);
   }
@@ -988,11 +992,11 @@ const PhaseSpec* Scenario::find_phase(const std::string& phase_name) const {
 
 int channel_width(const RobotSpec& robot, const std::string& channel) {
   if (channel == "wheels") return static_cast<int>(robot.wheels.size());
-  if (channel == "joints") return static_cast<int>(robot.links.size());
+  if (channel == "joints" || channel == kJointForceChannel) return static_cast<int>(robot.links.size());
   return -1;
 }
 
-std::vector<std::string> known_channels() { return {"joints", "wheels"}; }
+std::vector<std::string> known_channels() { return {"joints", "wheels", kJointForceChannel}; }
 
 void check_controller_types(const Scenario& scenario, const std::vector<std::string>& known_types) {
   for (std::size_t i = 0; i < scenario.controllers.size(); ++i) {

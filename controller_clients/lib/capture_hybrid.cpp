@@ -16,7 +16,12 @@ CaptureHybrid::CaptureHybrid(const Scenario& scenario, const ControllerSpec& spe
   ParamReader p(scenario, spec);
   p.only({"kp_v", "ki_v", "kd_f", "kp_f", "kp_w", "ki_w", "force_peak_N", "force_duration_s", "spin_rate_peak_rad_s",
           "spin_duration_s", "motion_axes", "task_rows", "velocity_decomposition", "model_A_factor", "model_B_factor",
-          "thread_compensation"});
+          "thread_compensation", "loop"});
+  const std::string loop = p.text("loop", "both");
+  if (loop != "both" && loop != "motion" && loop != "force")
+    p.fail("loop", "\"both\", \"motion\" (the arm's part, joints) or \"force\" (the force loop, joint_force)",
+           "\"" + loop + "\"");
+  loop_ = loop == "motion" ? Loop::Motion : loop == "force" ? Loop::Force : Loop::Both;
   if (!scenario.target) p.fail("force_peak_N", "a scenario with a \"target\"", "none");
   const TargetSpec& t = *scenario.target;
   if (t.contact.model == ContactSpec::Model::HuntCrossley)
@@ -170,20 +175,25 @@ void CaptureHybrid::compute(const ControllerInput& in, ControllerOutput& out) {
   const int nr = static_cast<int>(rows_.size());
   Eigen::MatrixXd G(nr, n);
   Eigen::VectorXd rhs(nr);
-  Eigen::Matrix<double, 6, 1> a_des, bias;
+  Eigen::Matrix<double, 6, 1> a_des, bias, a_force = Eigen::Matrix<double, 6, 1>::Zero();
   a_des << alpha_v, beta_w;
   bias << data_.tip_bias_acceleration, data_.ee_bias_angular_acceleration;
+  a_force.head<3>() = alpha_fs;  // the force loop's part of the task acceleration (5.44)
   for (int k = 0; k < nr; ++k) {
     const int row = rows_[k];
     const Eigen::RowVectorXd J = row < 3 ? data_.J_tip.row(row) : data_.J_ee_angular.row(row - 3);
     G.row(k) = J * MinvS;
-    rhs(k) = a_des(row) - bias(row) - J.dot(u_free);
+    switch (loop_) {
+      case Loop::Both: rhs(k) = a_des(row) - bias(row) - J.dot(u_free); break;
+      case Loop::Motion: rhs(k) = a_des(row) - a_force(row) - bias(row) - J.dot(u_free); break;
+      case Loop::Force: rhs(k) = a_force(row); break;  // linear: no bias, no known forces
+    }
   }
   Eigen::VectorXd tau = nr == n ? Eigen::VectorXd(G.fullPivLu().solve(rhs)) : Eigen::VectorXd(G.completeOrthogonalDecomposition().solve(rhs));
   for (int i = 0; i < n; ++i)
     if (limits_[i] > 0) tau(i) = std::max(-limits_[i], std::min(limits_[i], tau(i)));
 
-  out.set("joints", std::vector<double>(tau.data(), tau.data() + tau.size()));
+  out.set(channels().front(), std::vector<double>(tau.data(), tau.data() + tau.size()));
   out.diagnostics = {{"force {N}", F_ef},
                      {"force_desired {N}", F_d},
                      {"force_error {N}", F_ef - F_d},

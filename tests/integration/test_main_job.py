@@ -51,8 +51,8 @@ h.check(None not in pids and len(set(pids)) == len(ids) and plant_pid not in pid
         "%d processes: the orchestrator, the plant and one per controller (%s)" % (len(ids) + 2, dict(zip(ids, pids))))
 
 # The progress line (not a terminal: one line every 2 s) names the guard and who drives what.
-h.check("ffsr: phase capture: arm (joints) <- capture_hybrid, attitude (wheels) <- capture_base" in stdout,
-        "a new phase names the controller of each role", stdout[-3000:])
+h.check("ffsr: phase capture: force (joint_force) <- capture_force, arm (joints) <- capture_arm, "
+        "attitude (wheels) <- capture_base" in stdout, "a new phase names the controller of each role", stdout[-3000:])
 h.check("-> capture: tip distance to the grapple point" in stdout and "(needs < 0.002 m)" in stdout,
         "the progress line says what the approach's guard waits for", stdout[-3000:])
 h.check("ended by exits[0]: ee_to_grapple_distance_m < 0.002" in stdout, "the end summary gives each phase's end")
@@ -67,6 +67,32 @@ if os.path.exists(png):
     size = struct.unpack(">II", head[16:24]) if ok else (0, 0)
 h.check(ok and 800 <= size[0] <= 4000 and 600 <= size[1] <= 4000 and os.path.getsize(png) > 30000,
         "overview.png is a valid PNG of %dx%d px, %d bytes" % (size[0], size[1], os.path.getsize(png) if ok else 0))
+
+# The capture's hybrid law split between the arm (motion) and force processes is the whole law
+# to rounding: the same scenario with one capture_hybrid process (loop both) switches phases at
+# the same steps and stays within rounding of this run (in one process: quicker, and the same
+# code as the processes, tests/integration/test_in_process.py).
+whole = json.loads(json.dumps(scenario))
+ctl = {c["id"]: c for c in whole["controllers"]}
+h.check(ctl["capture_arm"]["params"].get("loop") == "motion" and ctl["capture_force"]["params"].get("loop") == "force",
+        "the capture's arm and force loops are separate controllers (capture_arm, capture_force)")
+ctl["capture_arm"]["params"]["loop"] = "both"
+whole["controllers"] = [c for c in whole["controllers"] if c["id"] != "capture_force"]
+for ph in whole["phases"]:
+    ph["assign"].pop("joint_force", None)
+whole_path = h.write_scenario(d, "mission_whole_law", whole)
+code_w, sw, text_w = h.run(whole_path, os.path.join(d, "whole"), "--in-process", tag="whole")
+h.check(code_w == 0 and sw and [(p["first_step"], p["last_step"]) for p in sw["phases"]] ==
+        [(p["first_step"], p["last_step"]) for p in phases], "the whole law switches phases at the same steps", text_w)
+if sw:
+    _, rows_w = h.read_state(os.path.join(d, "whole"))
+    _, rows_s = h.read_state(out)
+    cols = ["joint_torque_%d" % i for i in (1, 2, 3)] + ["ee_x", "ee_y", "ee_z", "contact_normal_force"]
+    gap = {c: max(abs(a[c] - b[c]) for a, b in zip(rows_w, rows_s)) for c in cols}
+    h.check(len(rows_w) == len(rows_s) and max(gap[c] for c in cols[:3]) < 1e-5 and max(gap[c] for c in cols[3:6]) < 1e-8
+            and gap["contact_normal_force"] < 1e-6,
+            "split and whole law agree to rounding: joint torques within %.1e N m, tip within %.1e m, contact force "
+            "within %.1e N" % (max(gap[c] for c in cols[:3]), max(gap[c] for c in cols[3:6]), gap["contact_normal_force"]))
 
 # Momentum: only the base disturbance torque acts.
 names, rows = h.read_state(out)

@@ -4,6 +4,7 @@
 #pragma once
 
 #include <cstdint>
+#include <map>
 #include <optional>
 #include <string>
 #include <vector>
@@ -15,7 +16,7 @@ namespace ffsr {
 
 /// Pseudo-controllers that drive a channel after a fault under `hold` / `zero`.
 inline const std::string kHoldSource = "$hold";
-inline const std::string kZeroSource = "$zero";
+inline const std::string kZeroSource = kUnassignedZero;
 inline const std::string kPlantId = "plant";
 inline const std::string kOrchestratorId = "orchestrator";
 
@@ -72,5 +73,9 @@ std::vector<wire::ChannelSource> sources_of(const wire::Assignment& assignment);
 
 /// A run id usable in a DDS partition name: [A-Za-z0-9_]+.
 bool valid_run_id(const std::string& run_id);
+
+/// The joint torques the plant applies: the `joints` channel plus the `joint_force` channel
+/// (a separate force controller's), element by element; per-channel torques as the plant holds them.
+std::vector<double> applied_joint_torques(const std::map<std::string, std::vector<double>>& torques);
 
 }  // namespace ffsr

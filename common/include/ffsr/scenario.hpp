@@ -229,6 +229,12 @@ struct Scenario {
 
 /// Channel names the plant knows, with the number of values each carries.
 int channel_width(const RobotSpec& robot, const std::string& channel);  // -1 if unknown
+/// The joint-torque channel of a separate force controller (the force loop of a hybrid
+/// motion/force law, the design card's "force" role): the plant applies joints + joint_force,
+/// limited together. A phase may leave it out; it is then zero (kUnassignedZero).
+inline const char* const kJointForceChannel = "joint_force";
+/// What a phase's table names for a channel it leaves out: the zero source ("$zero").
+inline const char* const kUnassignedZero = "$zero";
 std::vector<std::string> known_channels();
 
 /// Throws ScenarioError (key `controllers[i].type`) if a controller's type is not in `known_types`.

@@ -58,16 +58,25 @@ class CaptureBaseAttitude : public Controller {
 /// with the floating base responding through the nominal floating-base dynamics, the base
 /// driven by the wheel torques the plant applied last step (what the saturated wheels
 /// deliver, spec 05 §12) and the contact wrench known (measured, (5.32)'s J_FJ F_e).
-/// Joints channel.
+/// Joints channel. With `loop` "motion" or "force" the law is split between two processes, the
+/// design card's arm and force controllers: the torque law is linear in the task acceleration,
+/// so "force" gives the torques of the force loop's part of alpha_v ((5.44), on the
+/// `joint_force` channel) and "motion" those of the rest (on `joints`); the plant applies their
+/// sum, which is the whole law to rounding (each clamps its own torques to the joint limits,
+/// the plant the sum).
 class CaptureHybrid : public Controller {
  public:
+  enum class Loop { Both, Motion, Force };
   CaptureHybrid(const Scenario& scenario, const ControllerSpec& spec);
-  std::vector<std::string> channels() const override { return {"joints"}; }
+  std::vector<std::string> channels() const override {
+    return {loop_ == Loop::Force ? kJointForceChannel : "joints"};
+  }
   void compute(const ControllerInput& in, ControllerOutput& out) override;
 
  private:
   capture::FloatingBaseModel model_;
   capture::FloatingBaseData data_;
+  Loop loop_ = Loop::Both;
   double a_factor_ = 1, b_factor_ = 1;
   bool printed_ = true;             // (5.41) as printed, or its exact form (spec 05 §12)
   double stiffness_ = 0;            // k_delta, the compliance C = 1/k_delta of (5.34)
