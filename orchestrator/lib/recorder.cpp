@@ -212,9 +212,13 @@ nlohmann::json summary_phases(const std::vector<StepSpan>& phases, const std::st
 
 nlohmann::json summary_assignments(const std::map<std::string, std::vector<StepSpan>>& by_channel) {
   nlohmann::json out = nlohmann::json::array();
-  for (const auto& [channel, spans] : by_channel)
+  for (const auto& [channel, spans] : by_channel) {
+    // A channel no controller ever drove (joint_force in a scenario without a force
+    // controller) is left out: it was zero throughout.
+    if (std::all_of(spans.begin(), spans.end(), [](const StepSpan& s) { return s.name == kUnassignedZero; })) continue;
     for (const auto& s : spans)
       out.push_back({{"channel", channel}, {"controller", s.name}, {"first_step", s.first}, {"last_step", s.last}});
+  }
   return out;
 }
 

@@ -26,6 +26,9 @@ s = h.read_summary(out)
 h.check(p.returncode == 0 and s and s["end_reason"] == "completed", "the mission completes (exit %s)" % p.returncode,
         stdout + stderr)
 
+h.check(s and s["faults"] == [] and s["rejected_samples"] == 0, "no fault, no rejected sample (a controller that misses "
+        "its step timeout, e.g. on a machine far beyond its cores, changes the run)", s and s["faults"])
+
 # Every switch fired by its state guard, logged with its values.
 events = [e for e in h.read_events(out) if e["kind"] == "phase"]
 path = [(e["from"], e["to"]) for e in events]

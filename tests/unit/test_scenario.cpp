@@ -134,7 +134,7 @@ TEST(ScenarioDefault, LoadsWithExpectedValues) {
   EXPECT_NEAR(goal[1], -30 * kDeg, 1e-15);
   EXPECT_NEAR(goal[2], 40 * kDeg, 1e-15);
 
-  ASSERT_EQ(s.channels.size(), 2u);
+  ASSERT_EQ(s.channels.size(), 3u);  // joints, wheels, joint_force
   EXPECT_EQ(s.channels.at("wheels").name, "wheels");
   EXPECT_EQ(s.channels.at("wheels").fault_policy, ffsr::FaultPolicy::Abort);
   EXPECT_EQ(s.channels.at("joints").fault_policy, ffsr::FaultPolicy::Abort);
@@ -175,7 +175,10 @@ TEST(ScenarioDefault, LoadsWithExpectedValues) {
   EXPECT_EQ(ffsr::channel_width(s.robot, "wheels"), 3);
   EXPECT_EQ(ffsr::channel_width(s.robot, "joints"), 3);
   EXPECT_EQ(ffsr::channel_width(s.robot, "thrusters"), -1);
-  EXPECT_EQ(ffsr::known_channels(), (std::vector<std::string>{"joints", "wheels"}));
+  EXPECT_EQ(ffsr::channel_width(s.robot, "joint_force"), 3);
+  EXPECT_EQ(ffsr::known_channels(), (std::vector<std::string>{"joints", "wheels", "joint_force"}));
+  // joint_force may be left out of a phase: it is then the zero source.
+  for (const auto& p : s.phases) EXPECT_EQ(p.assign.at("joint_force"), "$zero");
   EXPECT_NO_THROW(ffsr::check_controller_types(s, {"attitude_pd", "joint_pd"}));
 }
 
@@ -192,7 +195,7 @@ TEST(ScenarioDefault, OptionalBlocksTakeDefaults) {
   EXPECT_TRUE(s.initial.zero_total_momentum);
   EXPECT_EQ(s.plant.integrator, ffsr::IntegratorKind::RungeKuttaMerson);
   EXPECT_DOUBLE_EQ(s.plant.accuracy, 1e-9);
-  EXPECT_EQ(s.channels.size(), 2u);
+  EXPECT_EQ(s.channels.size(), 3u);  // joints, wheels, joint_force
   EXPECT_EQ(s.channels.at("joints").fault_policy, ffsr::FaultPolicy::Abort);
   EXPECT_DOUBLE_EQ(s.runtime.step_timeout_s, 0.5);
   EXPECT_DOUBLE_EQ(s.robot.links[0].torque_limit_Nm, 0);
@@ -425,7 +428,7 @@ TEST(ScenarioBad, UnknownChannelInChannels) {
   json j = default_json();
   j["channels"]["thrusters"] = {{"fault_policy", "abort"}};
   const std::string m = error_of(j);
-  EXPECT_EQ(m, std::string(kFile) + ": channels.thrusters: expected one of joints, wheels, got an unknown key");
+  EXPECT_EQ(m, std::string(kFile) + ": channels.thrusters: expected one of joints, wheels, joint_force, got an unknown key");
 }
 
 TEST(ScenarioBad, UnknownChannelInSchedule) {
