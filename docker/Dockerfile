@@ -27,6 +27,9 @@ COPY common common
 COPY plant_server plant_server
 COPY controller_clients controller_clients
 COPY orchestrator orchestrator
+# CMake copies the overview plotter beside the programs (the image has no matplotlib: a run in
+# it says so, or takes --no-plot).
+COPY scripts/overview_plot.py scripts/overview_plot.py
 # Only the four programs; the test suite runs on the host.
 RUN cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release -DFFSR_BUILD_TESTS=OFF >/dev/null \
  && cmake --build build -j"$(nproc)" --target ffsr ffsr-plant ffsr-controller ffsr-orchestrator

@@ -8,7 +8,9 @@
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
+#include <optional>
 #include <stdexcept>
+#include <utility>
 
 namespace ffsr {
 namespace {
@@ -32,6 +34,32 @@ int pwrite_all(int fd, const std::string& data, off_t offset) {
 std::string folder_of(const std::string& path) {
   const size_t slash = path.rfind('/');
   return slash == std::string::npos ? "." : slash == 0 ? "/" : path.substr(0, slash);
+}
+
+// A results file to cut back after a crash: its descriptor and size, or nothing if it does not exist.
+std::optional<std::pair<int, off_t>> open_to_cut(const std::string& path) {
+  const int fd = open(path.c_str(), O_RDWR | O_CLOEXEC);
+  if (fd < 0) {
+    if (errno == ENOENT) return std::nullopt;
+    throw io_error("cannot open", path, errno);
+  }
+  struct stat st {};
+  if (fstat(fd, &st) != 0) {
+    const int err = errno;
+    ::close(fd);
+    throw io_error("cannot read", path, err);
+  }
+  return std::make_pair(fd, st.st_size);
+}
+
+// Truncates it to `keep` bytes and closes it; returns the bytes removed.
+uint64_t cut_back(int fd, off_t size, off_t keep, const std::string& path, const char* what) {
+  const uint64_t cut = static_cast<uint64_t>(size - keep);
+  int err = 0;
+  if (cut > 0 && ftruncate(fd, keep) != 0) err = errno;
+  ::close(fd);
+  if (err) throw io_error(what, path, err);
+  return cut;
 }
 
 }  // namespace
@@ -126,19 +154,12 @@ void remove_stale(const std::string& path) {
 }
 
 uint64_t cut_to_whole_lines(const std::string& path) {
-  const int fd = open(path.c_str(), O_RDWR | O_CLOEXEC);
-  if (fd < 0) {
-    if (errno == ENOENT) return 0;
-    throw io_error("cannot open", path, errno);
-  }
-  struct stat st {};
-  if (fstat(fd, &st) != 0) {
-    const int err = errno;
-    ::close(fd);
-    throw io_error("cannot read", path, err);
-  }
+  const auto opened = open_to_cut(path);
+  if (!opened) return 0;
+  const int fd = opened->first;
+  const off_t size = opened->second;
   // Back from the end, a block at a time, to the last newline.
-  off_t end = st.st_size, keep = 0;
+  off_t end = size, keep = 0;
   char block[4096];
   while (end > 0 && keep == 0) {
     const off_t start = std::max<off_t>(0, end - static_cast<off_t>(sizeof block));
@@ -155,43 +176,26 @@ uint64_t cut_to_whole_lines(const std::string& path) {
       }
     end = start;
   }
-  const uint64_t cut = static_cast<uint64_t>(st.st_size - keep);
-  int err = 0;
-  if (cut > 0 && ftruncate(fd, keep) != 0) err = errno;
-  ::close(fd);
-  if (err) throw io_error("cannot cut the partial last line of", path, err);
-  return cut;
+  return cut_back(fd, size, keep, path, "cannot cut the partial last line of");
 }
 
 uint64_t cut_to_whole_mcap_records(const std::string& path) {
-  const int fd = open(path.c_str(), O_RDWR | O_CLOEXEC);
-  if (fd < 0) {
-    if (errno == ENOENT) return 0;
-    throw io_error("cannot open", path, errno);
-  }
-  struct stat st {};
-  if (fstat(fd, &st) != 0) {
-    const int err = errno;
-    ::close(fd);
-    throw io_error("cannot read", path, err);
-  }
+  const auto opened = open_to_cut(path);
+  if (!opened) return 0;
+  const int fd = opened->first;
+  const off_t size = opened->second;
   // Walk the record headers from the magic on: each says how long its record is.
   constexpr off_t kMagicSize = 8, kRecordHead = 9;
-  off_t at = std::min<off_t>(kMagicSize, st.st_size), keep = at;
+  off_t at = std::min<off_t>(kMagicSize, size), keep = at;
   unsigned char head[kRecordHead];
-  while (at + kRecordHead <= st.st_size && pread(fd, head, sizeof head, at) == kRecordHead) {
+  while (at + kRecordHead <= size && pread(fd, head, sizeof head, at) == kRecordHead) {
     uint64_t length = 0;
     for (int i = 8; i >= 1; --i) length = (length << 8) | head[i];
-    if (length > static_cast<uint64_t>(st.st_size - at - kRecordHead)) break;  // the interrupted one
+    if (length > static_cast<uint64_t>(size - at - kRecordHead)) break;  // the interrupted one
     at += kRecordHead + static_cast<off_t>(length);
     keep = at;
   }
-  const uint64_t cut = static_cast<uint64_t>(st.st_size - keep);
-  int err = 0;
-  if (cut > 0 && ftruncate(fd, keep) != 0) err = errno;
-  ::close(fd);
-  if (err) throw io_error("cannot cut the partial last record of", path, err);
-  return cut;
+  return cut_back(fd, size, keep, path, "cannot cut the partial last record of");
 }
 
 }  // namespace ffsr
