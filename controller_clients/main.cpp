@@ -22,7 +22,7 @@ namespace ffsr {
 namespace {
 
 const char* kUsage =
-    "usage: ffsr-controller --scenario FILE --id CONTROLLER_ID --run-id ID [--debug]\n"
+    "usage: ffsr-controller --scenario FILE --id CONTROLLER_ID --run-id ID [--secure KEYS_DIR] [--debug]\n"
     "                       [--inject nan@STEP|size@STEP]   (fault injection, for tests)\n";
 
 bool contains(const std::vector<std::string>& v, const std::string& x) { return std::find(v.begin(), v.end(), x) != v.end(); }
@@ -188,6 +188,7 @@ int main(int argc, char** argv) {
     const std::string id = args.required("id");
     const ffsr::ControllerSpec* spec = scenario.find_controller(id);
     if (!spec) throw std::runtime_error(scenario.file + ": controllers: no controller with id \"" + id + "\"");
+    if (args.has("secure")) ffsr::wire::use_security(args.get("secure", ""), id);
     ffsr::install_stop_handlers();
     ffsr::ControllerClient client(scenario, *spec, args.required("run-id"), args.has("debug"), args.get("inject", ""));
     return client.run();

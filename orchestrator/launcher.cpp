@@ -1,6 +1,8 @@
 // ffsr: the launcher and control tool.
-//   ffsr run SCENARIO [--out DIR] [--run-id ID] [--paused] [--debug] [--quiet] [--no-mcap] [--no-plot] [--in-process] [--pin-cpus]
+//   ffsr run SCENARIO [--out DIR] [--run-id ID] [--secure KEYS_DIR] [--paused] [--debug] [--quiet] [--no-mcap] [--no-plot]
+//            [--in-process] [--pin-cpus]
 //   ffsr ctl pause|resume|step N|run-to T|stop|status|assign CH ID [--at-step K]|shadow CH ID|unshadow CH ID [--run ID|DIR]
+//   ffsr keys init KEYS_DIR --scenario SCENARIO
 //   ffsr validate SCENARIO
 #include <fcntl.h>
 #include <sched.h>
@@ -32,21 +34,27 @@
 #include "ffsr/scenario.hpp"
 #include "ffsr/wire.hpp"
 #include "in_process.hpp"
+#include "security_keys.hpp"
 
 namespace ffsr {
 namespace {
 
 const char* kUsage =
     "usage:\n"
-    "  ffsr run SCENARIO [--out DIR] [--run-id ID] [--paused] [--debug] [--quiet] [--no-mcap] [--no-plot] [--in-process]\n"
-    "           [--pin-cpus]\n"
+    "  ffsr run SCENARIO [--out DIR] [--run-id ID] [--secure KEYS_DIR] [--paused] [--debug] [--quiet] [--no-mcap]\n"
+    "           [--no-plot] [--in-process] [--pin-cpus]\n"
     "      start every process of the scenario (localhost-only DDS), show progress, write DIR\n"
+    "      --secure KEYS_DIR: DDS Security (authenticated, encrypted, per-topic permissions) with the\n"
+    "      keys of `ffsr keys init`; every process started gets it\n"
     "      --pin-cpus: the plant alone on one CPU, the controllers and a low-priority orchestrator\n"
     "      on the others (faster for one run; not for several runs sharing a machine)\n"
     "  ffsr ctl VERB [ARGS] [--run RUN_ID|RESULTS_DIR]   act on a running run (default: the last one\n"
-    "      this user started; the request carries the token from the run's folder):\n"
+    "      this user started; the request carries the token from the run's folder; a --secure run's\n"
+    "      keys folder comes from there too, as identity ctl):\n"
     "      pause | resume | step N | run-to T_S | stop | status\n"
     "      assign CHANNEL CONTROLLER_ID [--at-step K] | shadow CHANNEL ID | unshadow CHANNEL ID\n"
+    "  ffsr keys init KEYS_DIR --scenario SCENARIO   a CA, an identity per participant (and launcher, ctl,\n"
+    "      observer), signed governance and permissions for `--secure KEYS_DIR` (needs openssl)\n"
     "  ffsr validate SCENARIO                check a scenario file and its controllers\n"
     "exit status of run: 0 completed, 1 error, 2 fault, 3 stopped\n";
 
@@ -339,6 +347,10 @@ int cmd_run(const Args& args) {
   if (!valid_run_id(run_id)) throw std::runtime_error("--run-id: expected [A-Za-z0-9_]+, got " + run_id);
   const std::string out = args.get("out", "results/" + scenario.name + "_" + timestamp());
   if (!std::getenv("CYCLONEDDS_URI")) setenv("CYCLONEDDS_URI", ("file://" + wire::default_dds_config_path()).c_str(), 1);
+  if (args.has("secure")) {
+    if (args.has("in-process")) throw std::runtime_error("--in-process uses no middleware: --secure does not apply");
+    wire::use_security(args.get("secure", ""), "launcher");
+  }
   std::optional<wire::Domain> domain;  // the launcher's own participant: the check below, then the run's status
   if (!args.has("in-process")) {
     domain.emplace(scenario.runtime.domain_id, run_id, "launcher_" + std::to_string(getpid()));
@@ -346,7 +358,7 @@ int cmd_run(const Args& args) {
   }
   make_dirs(out + "/logs");
   remove_stale(out + "/summary.json");  // else it would hide an orchestrator that dies
-  write_run_json(out, run_id, scenario.runtime.domain_id, scenario_path);
+  write_run_json(out, run_id, scenario.runtime.domain_id, scenario_path, wire::security_dir());
   if (!args.has("in-process")) {  // the run `ffsr ctl` acts on, for this user
     remember_run(run_id, out);
     set_current_run(run_id);
@@ -366,6 +378,7 @@ int cmd_run(const Args& args) {
   std::vector<Child> children;
   auto start = [&](const std::string& name, const std::string& exe, std::vector<std::string> a) {
     if (debug) a.push_back("--debug");
+    if (!wire::security_dir().empty()) a.insert(a.end(), {"--secure", wire::security_dir()});
     auto where = placement.find(name);
     children.push_back(Child{name, spawn(bin + "/" + exe, a, out + "/logs/" + name + ".log",
                                          where != placement.end() ? where->second : Placement{}),
@@ -462,6 +475,19 @@ int cmd_run(const Args& args) {
   return code;
 }
 
+int cmd_keys(const Args& args) {
+  const auto& pos = args.positional();
+  if (pos.size() != 3 || pos[1] != "init") throw std::runtime_error("usage: ffsr keys init KEYS_DIR --scenario SCENARIO");
+  const Scenario scenario = load_scenario(args.required("scenario"));
+  make_security_keys(pos[2], scenario);
+  std::string who;
+  for (const auto& g : security_grants(scenario)) who += (who.empty() ? "" : ", ") + g.identity;
+  std::cout << "ffsr: keys for scenario \"" << scenario.name << "\" (domain " << scenario.runtime.domain_id << ") in " << pos[2]
+            << ": CA ca.pem, identities " << who << ", governance.p7s, permissions.p7s\n"
+            << "  run with: ffsr run " << args.required("scenario") << " --secure " << pos[2] << "\n";
+  return 0;
+}
+
 int cmd_ctl(const Args& args) {
   const auto& pos = args.positional();
   if (pos.size() < 2) throw std::runtime_error("ctl needs a VERB");
@@ -484,6 +510,8 @@ int cmd_ctl(const Args& args) {
   while (access((folder + "/control_token").c_str(), F_OK) != 0 && wall_seconds() < until)
     std::this_thread::sleep_for(std::chrono::milliseconds(20));  // the orchestrator writes it as it starts
   const std::string token = read_control_token(folder);
+  const std::string secure = args.get("secure", run.value("secure", ""));  // a --secure run's keys
+  if (!secure.empty()) wire::use_security(secure, "ctl");
   wire::Domain domain(run["domain_id"].get<int>(), run_id, "ctl_" + std::to_string(getpid()));
   domain.trust_first_only({kOrchestratorId});
   wire::Writer<wire::ControlRequestMsg> requests(domain);
@@ -519,6 +547,7 @@ int main(int argc, char** argv) {
     }
     if (pos[0] == "run") return ffsr::cmd_run(args);
     if (pos[0] == "ctl") return ffsr::cmd_ctl(args);
+    if (pos[0] == "keys") return ffsr::cmd_keys(args);
     if (pos[0] == "validate") {
       if (pos.size() < 2) throw std::runtime_error("validate needs a SCENARIO file");
       return ffsr::cmd_validate(pos[1]);

@@ -4,11 +4,13 @@
 #include <iostream>
 
 #include "ffsr/cli.hpp"
+#include "ffsr/protocol.hpp"
+#include "ffsr/wire.hpp"
 #include "orchestrator_node.hpp"
 
 namespace {
 const char* kUsage =
-    "usage: ffsr-orchestrator --scenario FILE --run-id ID --out DIR [--paused] [--debug] [--no-mcap]\n"
+    "usage: ffsr-orchestrator --scenario FILE --run-id ID --out DIR [--secure KEYS_DIR] [--paused] [--debug] [--no-mcap]\n"
     "                         [--inject drop-command:CONTROLLER@STEP]   (fault injection, for tests)\n"
     "exit status: 0 completed, 1 error, 2 fault, 3 stopped\n";
 }
@@ -29,6 +31,7 @@ int main(int argc, char** argv) {
     options.mcap = !args.has("no-mcap");
     if (args.has("inject")) options.drop = ffsr::parse_drop_command(args.get("inject", ""));
     if (!ffsr::valid_run_id(options.run_id)) throw std::runtime_error("--run-id: expected [A-Za-z0-9_]+, got " + options.run_id);
+    if (args.has("secure")) ffsr::wire::use_security(args.get("secure", ""), ffsr::kOrchestratorId);
     const ffsr::Scenario scenario = ffsr::load_scenario(options.scenario_path);
     ffsr::install_stop_handlers();
     ffsr::OrchestratorNode node(scenario, options);

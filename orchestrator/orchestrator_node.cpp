@@ -72,7 +72,7 @@ OrchestratorNode::OrchestratorNode(const Scenario& scenario, const OrchestratorO
   domain_.trust_first_only(ids);
   // `ffsr ctl` finds the run by its folder, and is obeyed only with the token it finds there.
   if (access((options.out_dir + "/run.json").c_str(), F_OK) != 0)  // started by hand, not by `ffsr run`
-    write_run_json(options.out_dir, options.run_id, scenario.runtime.domain_id, options.scenario_path);
+    write_run_json(options.out_dir, options.run_id, scenario.runtime.domain_id, options.scenario_path, wire::security_dir());
   control_token_ = create_control_token(options.out_dir);
   created_s_ = wall_seconds();
   state_reader_.on_data([this] { on_states(); });

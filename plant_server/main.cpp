@@ -10,13 +10,14 @@
 
 #include "ffsr/cli.hpp"
 #include "ffsr/protocol.hpp"
+#include "ffsr/wire.hpp"
 #include "plant_model.hpp"
 #include "plant_node.hpp"
 
 namespace {
 
 const char* kUsage =
-    "usage: ffsr-plant --scenario FILE --run-id ID [--debug] [--inject drop-command:CONTROLLER@STEP|mute-hello]\n"
+    "usage: ffsr-plant --scenario FILE --run-id ID [--secure KEYS_DIR] [--debug] [--inject drop-command:CONTROLLER@STEP|mute-hello]\n"
     "       ffsr-plant --scenario FILE --standalone-steps N   (Simbody alone, no middleware: prints steps/s)\n"
     "       ffsr-plant --scenario FILE --replay STATE_CSV      (the same, replaying a run's applied torques and phases)\n";
 
@@ -122,6 +123,7 @@ int main(int argc, char** argv) {
     ffsr::PlantNodeOptions options;
     options.run_id = args.required("run-id");
     options.debug = args.has("debug");
+    if (args.has("secure")) ffsr::wire::use_security(args.get("secure", ""), ffsr::kPlantId);
     const std::string inject = args.get("inject", "");
     if (inject == "mute-hello") options.mute_hello = true;
     else if (!inject.empty()) options.drop = ffsr::parse_drop_command(inject);  // fault injection for tests

@@ -26,20 +26,6 @@ bool is_dir(const std::string& path) {
   return stat(path.c_str(), &st) == 0 && S_ISDIR(st.st_mode);
 }
 
-// Written whole, then renamed: a reader never sees half of it.
-void write_file(const std::string& path, const std::string& text, mode_t mode) {
-  const std::string tmp = path + ".tmp" + std::to_string(getpid());
-  const int fd = open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC, mode);
-  if (fd < 0) throw std::runtime_error("cannot write " + tmp + ": " + std::strerror(errno));
-  const bool ok = fchmod(fd, mode) == 0 && write(fd, text.data(), text.size()) == static_cast<ssize_t>(text.size());
-  const int err = errno;
-  close(fd);
-  if (!ok || rename(tmp.c_str(), path.c_str()) != 0) {
-    unlink(tmp.c_str());
-    throw std::runtime_error("cannot write " + path + ": " + std::strerror(ok ? errno : err));
-  }
-}
-
 std::string read_line(const std::string& path) {
   std::ifstream in(path);
   std::string line;
@@ -48,6 +34,19 @@ std::string read_line(const std::string& path) {
 }
 
 }  // namespace
+
+void write_file(const std::string& path, const std::string& text, unsigned mode) {
+  const std::string tmp = path + ".tmp" + std::to_string(getpid());
+  const int fd = open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC, static_cast<mode_t>(mode));
+  if (fd < 0) throw std::runtime_error("cannot write " + tmp + ": " + std::strerror(errno));
+  const bool ok = fchmod(fd, static_cast<mode_t>(mode)) == 0 && write(fd, text.data(), text.size()) == static_cast<ssize_t>(text.size());
+  const int err = errno;
+  close(fd);
+  if (!ok || rename(tmp.c_str(), path.c_str()) != 0) {
+    unlink(tmp.c_str());
+    throw std::runtime_error("cannot write " + path + ": " + std::strerror(ok ? errno : err));
+  }
+}
 
 void make_dirs(const std::string& path, unsigned mode) {
   std::string partial;
@@ -58,10 +57,11 @@ void make_dirs(const std::string& path, unsigned mode) {
   }
 }
 
-void write_run_json(const std::string& out_dir, const std::string& run_id, int domain_id, const std::string& scenario_path) {
+void write_run_json(const std::string& out_dir, const std::string& run_id, int domain_id, const std::string& scenario_path,
+                    const std::string& secure_dir) {
   const char* uri = std::getenv("CYCLONEDDS_URI");
   const nlohmann::json run = {{"run_id", run_id}, {"domain_id", domain_id}, {"out", absolute(out_dir)},
-                              {"scenario", scenario_path}, {"cyclonedds_uri", uri ? uri : ""}};
+                              {"scenario", scenario_path}, {"cyclonedds_uri", uri ? uri : ""}, {"secure", secure_dir}};
   write_file(out_dir + "/run.json", run.dump(2) + "\n", 0644);
 }
 

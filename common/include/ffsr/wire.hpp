@@ -150,6 +150,25 @@ struct RejectedSender {
   std::string first_reason;
 };
 
+/// DDS Security (`--secure DIR`, docs/deployment.md "Security"): the files `ffsr keys init DIR`
+/// makes for one identity (a participant id, or `launcher`, `ctl`, `observer`), as paths.
+struct SecurityFiles {
+  std::string identity_ca;           // the CA's certificate (it signs identities and documents)
+  std::string identity_certificate;  // this identity's certificate, subject C=NL,O=ffsr,CN=IDENTITY
+  std::string private_key;           // its EC P-256 key (mode 0600)
+  std::string governance;            // signed (S/MIME) governance: authentication, encryption
+  std::string permissions_ca;
+  std::string permissions;           // signed permissions: which identity may write and read which topic
+};
+SecurityFiles security_files(const std::string& keys_dir, const std::string& identity);
+
+/// Every Domain this process makes from now on authenticates as `identity` with the files of
+/// `keys_dir`, and talks only to participants whose certificates the same CA signed. Throws a
+/// one-line std::runtime_error naming the first missing or unreadable file.
+void use_security(const std::string& keys_dir, const std::string& identity);
+/// The (absolute) keys folder use_security() set, "" for a plain run.
+const std::string& security_dir();
+
 /// One DDS participant per process, joined to the run's partition. Its id is written
 /// into every endpoint's user data, so writers can tell which participants they reach.
 ///

@@ -9,8 +9,14 @@ namespace ffsr {
 /// Creates `path` and its parents (each with `mode`); throws naming the one that failed.
 void make_dirs(const std::string& path, unsigned mode = 0755);
 
-/// run.json in `out_dir`: what `ffsr ctl` needs to reach the run.
-void write_run_json(const std::string& out_dir, const std::string& run_id, int domain_id, const std::string& scenario_path);
+/// Writes `text` whole to a temporary file with `mode`, then renames it to `path`: a reader never
+/// sees half of it. Throws naming the file.
+void write_file(const std::string& path, const std::string& text, unsigned mode);
+
+/// run.json in `out_dir`: what `ffsr ctl` needs to reach the run (with the keys folder of a
+/// `--secure` run, "" otherwise).
+void write_run_json(const std::string& out_dir, const std::string& run_id, int domain_id, const std::string& scenario_path,
+                    const std::string& secure_dir);
 
 /// A new unguessable token (128 bits from /dev/urandom, in hex), written to
 /// `out_dir`/control_token with mode 0600: only the user who started the run can read it, and
