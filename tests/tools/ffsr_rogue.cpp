@@ -11,8 +11,16 @@
 //                          `stop` without the token (--rounds times)
 //   --attack follow        for --count States, at once a NaN Command under --impersonate for
 //                          that step, racing the real controller
-// It prints one JSON line: its participant GUID and what it sent, per topic.
+//   --attack listen        readers on every topic of the run (State, Command, Grant, RunStatus,
+//                          Announcement, Event, ControlReply) for --listen-s seconds or until
+//                          SIGTERM; prints "listening" once they exist, then what it received
+//   --attack writers       tries to create a writer on each of --topics (comma-separated) and
+//                          prints, per topic, "ok" or the DDS error (e.g. Not Allowed By Security)
+// With --keys DIR --secure-identity NAME it joins with DDS Security as identity NAME of an
+// `ffsr keys init DIR` folder (the files' layout: docs/deployment.md, "Security").
+// It prints one JSON line: its participant GUID and what it sent (or received), per topic.
 #include <dds/dds.h>
+#include <signal.h>
 
 #include <chrono>
 #include <cmath>
@@ -36,6 +44,29 @@ std::map<std::string, std::string> parse(int argc, char** argv) {
   return a;
 }
 
+volatile sig_atomic_t g_stop = 0;
+
+// DDS Security as identity `name` of an `ffsr keys init` folder: Cyclone's plugins, the
+// participant QoS properties of the DDS Security specification.
+void secure_qos(dds_qos_t* q, const std::string& dir, const std::string& name) {
+  const std::string id = dir + "/identities/" + name;
+  const std::string props[][2] = {
+      {"dds.sec.auth.library.path", "dds_security_auth"},     {"dds.sec.auth.library.init", "init_authentication"},
+      {"dds.sec.auth.library.finalize", "finalize_authentication"},
+      {"dds.sec.crypto.library.path", "dds_security_crypto"}, {"dds.sec.crypto.library.init", "init_crypto"},
+      {"dds.sec.crypto.library.finalize", "finalize_crypto"},
+      {"dds.sec.access.library.path", "dds_security_ac"},     {"dds.sec.access.library.init", "init_access_control"},
+      {"dds.sec.access.library.finalize", "finalize_access_control"},
+      {"dds.sec.auth.identity_ca", "file:" + dir + "/ca.pem"},
+      {"dds.sec.auth.identity_certificate", "file:" + id + ".pem"},
+      {"dds.sec.auth.private_key", "file:" + id + ".key"},
+      {"dds.sec.access.governance", "file:" + dir + "/governance.p7s"},
+      {"dds.sec.access.permissions_ca", "file:" + dir + "/ca.pem"},
+      {"dds.sec.access.permissions", "file:" + dir + "/permissions.p7s"},
+  };
+  for (const auto& p : props) dds_qset_prop(q, p[0].c_str(), p[1].c_str());
+}
+
 double now_s() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
 
 char* s(const std::string& x) { return const_cast<char*>(x.c_str()); }
@@ -49,6 +80,7 @@ struct Rogue {
   size_t joints = 3, wheels = 3;
   dds_entity_t participant = 0, publisher = 0, subscriber = 0;
   std::map<std::string, long> sent;
+  std::map<std::string, long> denied;  // writers its security permissions refused
 
   // A writer whose USER_DATA claims `claim`, with the QoS the run's readers ask for.
   dds_entity_t writer(const dds_topic_descriptor_t* desc, const char* topic, const std::string& claim, bool latched) {
@@ -60,7 +92,10 @@ struct Rogue {
     dds_qset_userdata(q, claim.data(), claim.size());
     dds_entity_t w = dds_create_writer(publisher, t, q, nullptr);
     dds_delete_qos(q);
-    if (w < 0) {
+    if (w == DDS_RETCODE_NOT_ALLOWED_BY_SECURITY) {  // its permissions: it forges what it may
+      std::fprintf(stderr, "rogue: writer on %s: %s (skipped)\n", topic, dds_strretcode(w));
+      ++denied[topic];
+    } else if (w < 0) {
       std::fprintf(stderr, "rogue: writer on %s: %s\n", topic, dds_strretcode(w));
       std::exit(1);
     }
@@ -119,6 +154,7 @@ struct Rogue {
 // Waits until `w` has matched at least `n` readers (then they can receive what it writes,
 // once they have matched it too: see the settle time below).
 bool matched(dds_entity_t w, uint32_t n, double until) {
+  if (w < 0) return true;  // a writer it may not have: nothing to wait for
   while (now_s() < until) {
     dds_publication_matched_status_t st;
     if (dds_get_publication_matched_status(w, &st) == DDS_RETCODE_OK && st.current_count >= n) return true;
@@ -163,6 +199,7 @@ int main(int argc, char** argv) {
   const std::string self = get("name", "rogue");
   dds_qos_t* pq = dds_create_qos();
   dds_qset_userdata(pq, self.data(), self.size());
+  if (a.count("secure-identity")) secure_qos(pq, get("keys", "."), a["secure-identity"]);
   r.participant = dds_create_participant(static_cast<dds_domainid_t>(std::stoi(get("domain", "0"))), pq, nullptr);
   dds_delete_qos(pq);
   if (r.participant < 0) {
@@ -176,6 +213,75 @@ int main(int argc, char** argv) {
   r.publisher = dds_create_publisher(r.participant, q, nullptr);
   r.subscriber = dds_create_subscriber(r.participant, q, nullptr);
   dds_delete_qos(q);
+
+  if (attack == "writers") {  // which writers this participant may create
+    const std::map<std::string, const dds_topic_descriptor_t*> descs = {
+        {"ffsr_state", &ffsr_wire_State_desc},         {"ffsr_command", &ffsr_wire_Command_desc},
+        {"ffsr_grant", &ffsr_wire_Grant_desc},         {"ffsr_status", &ffsr_wire_RunStatus_desc},
+        {"ffsr_announce", &ffsr_wire_Announcement_desc}, {"ffsr_event", &ffsr_wire_Event_desc},
+        {"ffsr_control", &ffsr_wire_ControlRequest_desc}, {"ffsr_control_reply", &ffsr_wire_ControlReply_desc}};
+    std::string topics = get("topics", "ffsr_grant"), results;
+    for (size_t at = 0; at <= topics.size();) {
+      const size_t comma = std::min(topics.find(',', at), topics.size());
+      const std::string topic = topics.substr(at, comma - at);
+      at = comma + 1;
+      auto d = descs.find(topic);
+      if (d == descs.end()) {
+        std::fprintf(stderr, "rogue: unknown topic %s\n", topic.c_str());
+        return 2;
+      }
+      const dds_entity_t t = dds_create_topic(r.participant, d->second, topic.c_str(), nullptr, nullptr);
+      const dds_entity_t w = t < 0 ? t : dds_create_writer(r.publisher, t, nullptr, nullptr);
+      results += (results.empty() ? "" : ", ") + ("\"" + topic + "\": {\"rc\": " + std::to_string(w < 0 ? w : 0) +
+                                                 ", \"result\": \"" + (w < 0 ? dds_strretcode(w) : "ok") + "\"}");
+    }
+    std::printf("{\"writers\": {%s}}\n", results.c_str());
+    std::fflush(stdout);
+    dds_delete(r.participant);
+    return 0;
+  }
+  if (attack == "listen") {  // everything the run's processes write, counted per topic
+    const std::pair<const dds_topic_descriptor_t*, const char*> topics[] = {
+        {&ffsr_wire_State_desc, "ffsr_state"},     {&ffsr_wire_Command_desc, "ffsr_command"},
+        {&ffsr_wire_Grant_desc, "ffsr_grant"},     {&ffsr_wire_RunStatus_desc, "ffsr_status"},
+        {&ffsr_wire_Announcement_desc, "ffsr_announce"}, {&ffsr_wire_Event_desc, "ffsr_event"},
+        {&ffsr_wire_ControlReply_desc, "ffsr_control_reply"}};
+    std::vector<std::pair<dds_entity_t, std::string>> readers;
+    for (const auto& [desc, topic] : topics) {
+      const bool latched = std::string(topic) == "ffsr_announce" || std::string(topic) == "ffsr_status";
+      readers.emplace_back(r.reader(desc, topic, latched), topic);
+      if (readers.back().first < 0) {
+        std::fprintf(stderr, "rogue: reader on %s: %s\n", topic, dds_strretcode(readers.back().first));
+        return 1;
+      }
+    }
+    signal(SIGTERM, [](int) { g_stop = 1; });
+    signal(SIGINT, [](int) { g_stop = 1; });
+    std::printf("listening\n");
+    std::fflush(stdout);
+    std::map<std::string, long> received;
+    const double listen_until = now_s() + std::stod(get("listen-s", "60"));
+    while (!g_stop && now_s() < listen_until) {
+      for (const auto& [reader, topic] : readers) {
+        void* samples[64] = {nullptr};
+        dds_sample_info_t infos[64];
+        const int n = dds_take(reader, samples, infos, 64, 64);
+        for (int i = 0; i < n; ++i) received[topic] += infos[i].valid_data ? 1 : 0;
+        if (n > 0) dds_return_loan(reader, samples, n);
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    }
+    long total = 0;
+    std::string counts;
+    for (const auto& [topic, n] : received) {
+      counts += (counts.empty() ? "" : ", ") + ("\"" + topic + "\": " + std::to_string(n));
+      total += n;
+    }
+    std::printf("{\"received\": {%s}, \"total\": %ld}\n", counts.c_str(), total);
+    std::fflush(stdout);
+    dds_delete(r.participant);
+    return 0;
+  }
 
   const dds_entity_t states = r.reader(&ffsr_wire_State_desc, "ffsr_state", false);
   const dds_entity_t status = r.reader(&ffsr_wire_RunStatus_desc, "ffsr_status", true);

@@ -14,7 +14,8 @@
 // With --physics the work is the scenario's Simbody plant instead (zero torques: integrate a
 // step, fill the State that is sent), timed first alone in the same process, without messages.
 //   ffsr-wire-bench --scenario FILE --skeleton plant|controller|orchestrator --run-id R
-//                   [--steps N] [--work-us W | --physics]
+//                   [--steps N] [--work-us W | --physics] [--secure KEYS_DIR]
+// (--secure: DDS Security with the role's identity of an `ffsr keys init` folder of the scenario.)
 #include <unistd.h>
 
 #include <atomic>
@@ -206,6 +207,10 @@ int main(int argc, char** argv) {
     command.header = ffsr::wire::Header{state.header.run_id, 0, 0, 0, scenario.controllers.front().id};
     for (auto& [channel, values] : out.channels) command.channels.push_back(ffsr::wire::ChannelCommand{channel, values});
     command.diagnostics = out.diagnostics;
+    if (args.has("skeleton") && args.has("secure")) {
+      const std::string role = args.get("skeleton", "");
+      ffsr::wire::use_security(args.get("secure", ""), role == "controller" ? command.header.writer_id : role);
+    }
     if (args.has("skeleton"))
       return skeleton(args.get("skeleton", ""), args.required("run-id"), state, command, scenario,
                       static_cast<long>(args.number("steps", 2000)), args.number("work-us", 120), args.has("physics"));
