@@ -7,6 +7,8 @@
 
 #include <cerrno>
 #include <cstring>
+#include <fstream>
+#include <sstream>
 #include <stdexcept>
 #include <utility>
 
@@ -30,6 +32,52 @@ std::string absolute_dir(const std::string& dir) {
   return real;
 }
 
+/// The DER bytes of the first PEM block of `path` whose label ends with `label` (e.g.
+/// "CERTIFICATE", "PRIVATE KEY"); "" if there is none.
+std::string pem_der(const std::string& path, const std::string& label) {
+  std::ifstream in(path);
+  std::string line, b64;
+  bool inside = false;
+  while (std::getline(in, line)) {
+    if (!inside && line.rfind("-----BEGIN ", 0) == 0 && line.find(label + "-----") != std::string::npos) inside = true;
+    else if (inside && line.rfind("-----END ", 0) == 0) break;
+    else if (inside) b64 += line;
+  }
+  static const std::string digits = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+  std::string der;
+  unsigned bits = 0, value = 0;
+  for (char c : b64) {
+    const size_t d = digits.find(c);
+    if (d == std::string::npos) continue;  // '=' padding, '\r'
+    value = (value << 6) | static_cast<unsigned>(d);
+    bits += 6;
+    if (bits >= 8) {
+      bits -= 8;
+      der += static_cast<char>((value >> bits) & 0xff);
+    }
+  }
+  return der;
+}
+
+/// The uncompressed P-256 public point in DER: the BIT STRING 03 42 00 04 X Y that both a
+/// certificate's subject public key and an EC private key (which carries its public key) hold.
+std::string p256_point(const std::string& der) {
+  const std::string head("\x03\x42\x00\x04", 4);
+  const size_t at = der.find(head);
+  return at == std::string::npos || at + 3 + 65 > der.size() ? std::string() : der.substr(at + 3, 65);
+}
+
+/// A certificate and key that are not a pair only fail at the first handshake, in silence
+/// (every peer then never matches): say so at once, naming both files.
+void check_key_pair(const std::string& keys_dir, const SecurityFiles& f) {
+  const std::string cert = pem_der(f.identity_certificate, "CERTIFICATE"), key = pem_der(f.private_key, "PRIVATE KEY");
+  if (cert.empty()) throw std::runtime_error("--secure " + keys_dir + ": " + f.identity_certificate + ": not a PEM certificate");
+  if (key.empty()) throw std::runtime_error("--secure " + keys_dir + ": " + f.private_key + ": not a PEM private key");
+  const std::string cert_point = p256_point(cert), key_point = p256_point(key);
+  if (!cert_point.empty() && !key_point.empty() && cert_point != key_point)
+    throw std::runtime_error("--secure " + keys_dir + ": " + f.private_key + " is not the key of " + f.identity_certificate);
+}
+
 }  // namespace
 
 SecurityFiles security_files(const std::string& keys_dir, const std::string& identity) {
@@ -48,6 +96,7 @@ void use_security(const std::string& keys_dir, const std::string& identity) {
                                (errno == ENOENT ? " (no identity \"" + identity + "\" here: make the keys with `ffsr keys init " +
                                                       keys_dir + " --scenario SCENARIO` for this scenario)"
                                                 : std::string()));
+  check_key_pair(keys_dir, files);
   g_security = Security{dir, identity, files};
 }
 

@@ -5,8 +5,9 @@ credentials and one with a certificate of another CA (itself signed for `orchest
 listen on every topic and try to forge: neither ever matches, receives or affects anything,
 while an `observer` of the run's own CA does receive its states. A controller's identity cannot
 create a Grant (or State, or RunStatus) writer: NOT_ALLOWED_BY_SECURITY. A missing key file is a
-one-line error naming it. The plain and secure runs are interleaved and timed (figures for
-docs/deployment.md, "Security"; a loaded, shared machine: no assertion on them)."""
+one-line error naming it, and so is another identity's key. Plain and secure runs (and the
+skeleton lockstep of ffsr-wire-bench) are interleaved and timed, for docs/deployment.md
+"Security"; the machine is loaded and shared, so nothing is asserted on the figures."""
 import json
 import os
 import shutil
@@ -49,6 +50,12 @@ p = subprocess.run([os.path.join(h.BIN, "ffsr-plant"), "--scenario", scenario, "
 first = p.stderr.strip().splitlines()[0] if p.stderr.strip() else ""
 h.check(p.returncode == 1 and os.path.join(broken, "identities", "plant.key") in first,
         "a hand-started plant with its key missing says so in one line: " + first, p.stderr)
+shutil.copy(os.path.join(broken, "identities", "joint_pd.key"), os.path.join(broken, "identities", "plant.key"))
+p = subprocess.run([os.path.join(h.BIN, "ffsr-plant"), "--scenario", scenario, "--run-id", h.run_id("broken"), "--secure", broken],
+                   env=h.ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, timeout=30)
+first = p.stderr.strip().splitlines()[0] if p.stderr.strip() else ""
+h.check(p.returncode == 1 and "plant.key is not the key of" in first and "plant.pem" in first,
+        "a hand-started plant given another identity's key says so in one line: " + first, p.stderr)
 r = h.ffsr("run", scenario, "--secure", os.path.join(d, "no_such_keys"), "--out", os.path.join(d, "never"), "--quiet")
 h.check(r.returncode == 1 and "no_such_keys" in r.stderr and not os.path.exists(os.path.join(d, "never")),
         "ffsr run --secure with no keys folder stops before anything starts: " + r.stderr.strip())
