@@ -11,6 +11,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -71,6 +72,8 @@ struct Child {
   pid_t pid = -1;
   bool running = false;
   int status = 0;
+  bool stopped = false;  // by a signal (SIGSTOP, SIGTSTP, ...), not continued since
+  int stop_signal = 0;
 };
 
 /// Where a process runs: its CPUs (empty: wherever the launcher may) and its nice value.
@@ -134,16 +137,62 @@ pid_t spawn(const std::string& exe, const std::vector<std::string>& args, const 
   return pid;
 }
 
+/// Notes every child that exited, stopped or continued since the last call.
 void reap(std::vector<Child>& children) {
   for (auto& c : children) {
-    if (!c.running) continue;
     int status = 0;
-    if (waitpid(c.pid, &status, WNOHANG) == c.pid) {
-      c.running = false;
-      c.status = status;
+    while (c.running && waitpid(c.pid, &status, WNOHANG | WUNTRACED | WCONTINUED) == c.pid) {
+      if (WIFSTOPPED(status)) {
+        c.stopped = true;
+        c.stop_signal = WSTOPSIG(status);
+      } else if (WIFCONTINUED(status)) {
+        c.stopped = false;
+      } else {
+        c.running = false;
+        c.stopped = false;
+        c.status = status;
+      }
     }
   }
 }
+
+/// Tells the orchestrator at once when a child of the run dies or stops: a ControlRequest
+/// `lost PARTICIPANT KIND DETAIL` with the run's token. The orchestrator names it and applies
+/// its policy within a launcher loop and a DDS hop of the signal, whatever the step timeout.
+class ChildNotices {
+ public:
+  ChildNotices(wire::Domain& domain, std::string out) : domain_(domain), requests_(domain), out_(std::move(out)) {}
+
+  void add(const std::string& participant, const std::string& kind, const std::string& detail) {
+    pending_.push_back({participant, kind, detail});
+    send();
+  }
+
+  /// Sends what is pending once the orchestrator's token is there and its reader matched.
+  void send() {
+    if (pending_.empty()) return;
+    if (token_.empty()) {
+      try {
+        token_ = read_control_token(out_);
+      } catch (const std::exception&) {
+        return;  // not written yet
+      }
+    }
+    const auto readers = requests_.matched_reader_ids();
+    if (token_.empty() || std::find(readers.begin(), readers.end(), kOrchestratorId) == readers.end()) return;
+    for (const auto& args : pending_)
+      requests_.write(wire::ControlRequestMsg{domain_.run_id(), domain_.participant_id() + "_" + std::to_string(++sent_), "lost",
+                                              args, token_});
+    pending_.clear();
+  }
+
+ private:
+  wire::Domain& domain_;
+  wire::Writer<wire::ControlRequestMsg> requests_;
+  std::string out_, token_;
+  std::vector<std::vector<std::string>> pending_;
+  long sent_ = 0;
+};
 
 std::string describe_exit(int status) {
   if (WIFEXITED(status)) return "exit status " + std::to_string(WEXITSTATUS(status));
@@ -309,7 +358,7 @@ int print_summary(const std::string& out, int code, const std::string& why_missi
 /// summary.json from what the results folder holds, in the space the orchestrator reserved.
 void write_summary_of_dead_orchestrator(const std::string& out, const Scenario& scenario, const std::string& scenario_path,
                                         const std::string& run_id, const std::vector<Child>& children,
-                                        const wire::RunStatusMsg& last, const std::string& how, bool killed) {
+                                        const wire::RunStatusMsg& last, const std::string& how, bool killed, double noticed_unix_s) {
   RunSummary run;  // the end comes from the folder
   run.run_id = run_id;
   run.scenario_name = scenario.name;
@@ -321,7 +370,9 @@ void write_summary_of_dead_orchestrator(const std::string& out, const Scenario& 
     run.participants[c.name] = {{"role", c.name == kOrchestratorId || c.name == kPlantId ? c.name : "controller"},
                                 {"type", spec ? spec->type : ""}, {"pid", c.pid}, {"host", hostname()}};
   }
-  const nlohmann::json s = summary_of_dead_orchestrator(out, run, how, killed);
+  nlohmann::json s = summary_of_dead_orchestrator(out, run, how, killed);
+  if (killed && s.contains("faults") && !s["faults"].empty())
+    s["faults"].back()["unix_time_s"] = noticed_unix_s;  // when this launcher saw it end
   for (const auto& c : s["partial_lines_cut"])
     std::cerr << "ffsr: " << out << "/" << c["file"].get<std::string>() << " ended in a partial row: cut "
               << c["bytes"] << " bytes back to its last whole row\n";
@@ -341,11 +392,12 @@ int cmd_run(const Args& args) {
   if (!std::getenv("CYCLONEDDS_URI")) setenv("CYCLONEDDS_URI", ("file://" + wire::default_dds_config_path()).c_str(), 1);
   std::optional<wire::Domain> domain;  // the launcher's own participant: the check below, then the run's status
   if (!args.has("in-process")) {
-    domain.emplace(scenario.runtime.domain_id, run_id, "launcher_" + std::to_string(getpid()));
+    domain.emplace(scenario.runtime.domain_id, run_id, "launcher_" + std::to_string(getpid()), scenario.runtime.liveliness_lease_s);
     refuse_if_live(*domain);
   }
   make_dirs(out + "/logs");
   remove_stale(out + "/summary.json");  // else it would hide an orchestrator that dies
+  remove_stale(out + "/control_token");  // a notice must carry this run's, not the last one's
   write_run_json(out, run_id, scenario.runtime.domain_id, scenario_path);
   if (!args.has("in-process")) {  // the run `ffsr ctl` acts on, for this user
     remember_run(run_id, out);
@@ -386,21 +438,39 @@ int cmd_run(const Args& args) {
               << " processes; ffsr ctl ... acts on it)\n" << std::flush;
   domain->trust_first_only({kOrchestratorId});
   wire::Reader<wire::RunStatusMsg> status(*domain, wire::Delivery::BestEffort);
+  ChildNotices notices(*domain, out);
+  std::map<std::string, bool> noticed_stopped;
   wire::RunStatusMsg last;
   double last_print = 0;
   std::string shown_phase;
   std::map<std::string, bool> reported;
   bool stopping = false;
+  double orchestrator_ended_unix_s = 0;
   while (true) {
     reap(children);
     for (const auto& s : status.take()) last = s;
-    for (const auto& c : children)
+    for (const auto& c : children) {
+      if (c.name == kOrchestratorId || last.mode == "ended") continue;
       if (!c.running && !reported[c.name]) {
         reported[c.name] = true;
-        if (c.name != "orchestrator" && last.mode != "ended")
-          std::cerr << "\nffsr: process " << c.name << " (pid " << c.pid << ") ended: " << describe_exit(c.status) << "\n";
+        std::cerr << "\nffsr: process " << c.name << " (pid " << c.pid << ") ended: " << describe_exit(c.status) << "\n";
+        notices.add(c.name, "died", "process " + std::to_string(c.pid) + " " + describe_exit(c.status));
       }
-    if (!children[0].running) break;  // it has written the summary, or it died
+      if (c.running && c.stopped != noticed_stopped[c.name]) {
+        noticed_stopped[c.name] = c.stopped;
+        if (!c.stopped) continue;  // continued: the orchestrator has judged it already
+        const char* sig = sigabbrev_np(c.stop_signal);
+        const std::string how = "process " + std::to_string(c.pid) + " stopped by signal " + std::to_string(c.stop_signal) +
+                                (sig ? std::string(" (SIG") + sig + ")" : "");
+        std::cerr << "\nffsr: process " << c.name << " (pid " << c.pid << ") " << how.substr(how.find("stopped")) << "\n";
+        notices.add(c.name, "stopped", how);
+      }
+    }
+    notices.send();
+    if (!children[0].running) {  // it has written the summary, or it died
+      orchestrator_ended_unix_s = unix_seconds();
+      break;
+    }
     if (g_stop_requested && !stopping) {
       stopping = true;
       std::cerr << "\nffsr: stopping (Ctrl-C): the orchestrator writes the summary\n";
@@ -434,6 +504,8 @@ int cmd_run(const Args& args) {
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
   }
   if (tty && !quiet) std::cout << "\n";
+  for (const auto& c : children)
+    if (c.running && c.stopped) kill(c.pid, SIGCONT);  // a stopped process can neither leave nor end on SIGTERM
   struct stat summary_stat {};
   const bool no_summary = stat((out + "/summary.json").c_str(), &summary_stat) != 0;
   const bool killed = WIFSIGNALED(children[0].status);
@@ -450,7 +522,8 @@ int cmd_run(const Args& args) {
   signal_all(children, SIGKILL, 1.0);
   if (no_summary) {
     try {
-      write_summary_of_dead_orchestrator(out, scenario, scenario_path, run_id, children, last, how, killed);
+      write_summary_of_dead_orchestrator(out, scenario, scenario_path, run_id, children, last, how, killed,
+                                         orchestrator_ended_unix_s);
     } catch (const std::exception& e) {
       std::cerr << "ffsr: no summary written for the orchestrator: " << e.what() << "\n";
       return exit_status_of(killed ? "fault" : "error");

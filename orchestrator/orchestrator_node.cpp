@@ -42,7 +42,7 @@ OrchestratorNode::OrchestratorNode(const Scenario& scenario, const OrchestratorO
       options_(options),
       recorder_(options.out_dir, scenario, options.mcap),
       phases_(scenario),
-      domain_(scenario.runtime.domain_id, options.run_id, kOrchestratorId),
+      domain_(scenario.runtime.domain_id, options.run_id, kOrchestratorId, scenario.runtime.liveliness_lease_s),
       grant_writer_(domain_),
       event_writer_(domain_),
       status_writer_(domain_),
@@ -80,6 +80,7 @@ OrchestratorNode::OrchestratorNode(const Scenario& scenario, const OrchestratorO
   announce_reader_.on_data([this] { on_announcements(); });
   control_reader_.on_data([this] { on_control(); });
   event_reader_.on_data([this] { on_events(); });
+  domain_.on_liveliness([this](const std::string& id, bool alive, const wire::Sender& writer) { on_liveliness(id, alive, writer); });
 }
 
 // ---------------------------------------------------------------- listeners
@@ -87,19 +88,26 @@ OrchestratorNode::OrchestratorNode(const Scenario& scenario, const OrchestratorO
 void OrchestratorNode::on_states() {
   std::lock_guard<std::mutex> lock(mu_);
   trace_.mark(last_state_step_ + 1, "state_in");
-  for (auto& s : state_reader_.take()) handle_state(s);
+  for (auto& s : state_reader_.take()) {
+    if (s.header.writer_id == kPlantId) heard_from(kPlantId);  // a hello too: the plant is alive
+    handle_state(s);
+  }
 }
 
 void OrchestratorNode::on_commands() {
   std::lock_guard<std::mutex> lock(mu_);
   trace_.mark(last_state_step_, "command_in");
-  for (auto& c : command_reader_.take()) handle_command(c);
+  for (auto& c : command_reader_.take()) {
+    heard_from(c.header.writer_id);
+    handle_command(c);
+  }
   flush_commands();
 }
 
 void OrchestratorNode::on_events() {
   std::lock_guard<std::mutex> lock(mu_);
   for (const auto& e : event_reader_.take()) {
+    heard_from(e.header.writer_id);
     if (e.header.writer_id != kPlantId || e.header.run_id != options_.run_id || e.kind != "plant_waiting") continue;
     json fields = json::parse(e.json, nullptr, false);
     if (fields.is_discarded() || !fields.contains("missing") || !fields["missing"].is_array()) {
@@ -118,6 +126,7 @@ void OrchestratorNode::on_announcements() {
   std::lock_guard<std::mutex> lock(mu_);
   for (auto& a : announce_reader_.take()) {
     if (a.run_id != options_.run_id) continue;
+    heard_from(a.participant_id);
     const bool is_new = !announced_.count(a.participant_id);
     // After the end the others leave and lose their matches: not part of the run's record.
     if (mode_ != Mode::Ended && (is_new || announced_[a.participant_id].ready != a.ready))
@@ -143,7 +152,8 @@ void OrchestratorNode::on_control() {
     }
     std::string message = reply_to(req);
     const bool ok = message.rfind("error: ", 0) != 0;
-    log_event("control", last_state_step_, {{"verb", req.verb}, {"args", req.args}, {"ok", ok}, {"reply", message}});
+    if (req.verb != "lost")  // the launcher's notice: the fault (or `left`) event says it
+      log_event("control", last_state_step_, {{"verb", req.verb}, {"args", req.args}, {"ok", ok}, {"reply", message}});
     reply_writer_.write(wire::ControlReplyMsg{options_.run_id, req.request_id, ok, message});
   }
 }
@@ -190,6 +200,7 @@ bool OrchestratorNode::barrier(std::string* missing) const {
 
 void OrchestratorNode::start() {
   started_s_ = wall_seconds();
+  not_alive_.clear();  // endpoints come and go while the barrier waits; a loss counts from now
   // Only now: a second orchestrator of a live run id gives up before this, and must not make
   // `ffsr ctl --run ID` find its folder instead of the live run's.
   try {
@@ -286,6 +297,12 @@ void OrchestratorNode::handle_state(wire::StateMsg& state) {
   recorder_.state(last_state_);
   flush_commands();
   trace_.mark(k, "state_done");  // guards evaluated, grant sent, state queued for recording
+  for (const auto& id : participants_of(state.assignment)) {  // named again after it was lost
+    auto g = gone_.find(id);
+    if (g == gone_.end() || dead_.count(id)) continue;
+    fault(id, g->second.kind, k, g->second.detail);
+    if (mode_ == Mode::Ended) return;
+  }
 }
 
 void OrchestratorNode::maybe_grant() {
@@ -467,6 +484,14 @@ void OrchestratorNode::attach_roster(wire::GrantMsg& grant) {
 
 void OrchestratorNode::fault(const std::string& participant, const std::string& kind, int64_t step, const std::string& detail) {
   if (mode_ == Mode::Ended || dead_.count(participant)) return;
+  if (participant == kPlantId) {  // nothing can stand in for the physics
+    json record = {{"participant", kPlantId}, {"kind", kind}, {"step", step}, {"policy", "abort"}, {"detail", detail},
+                   {"channels", json::array()}, {"wall_time_s", wall_seconds() - started_s_}, {"unix_time_s", unix_seconds()}};
+    faults_.push_back(record);
+    log_event("fault", step, record);
+    finish("fault", "plant " + kind + " at step " + std::to_string(step) + ": " + detail);
+    return;
+  }
   // The channels it was driving at that step (directly, or as a failover substitute).
   std::vector<std::string> channels;
   auto sc = steps_.find(step);
@@ -476,7 +501,7 @@ void OrchestratorNode::fault(const std::string& participant, const std::string& 
   dead_.insert(participant);
 
   json record = {{"participant", participant}, {"kind", kind}, {"step", step}, {"detail", detail},
-                 {"channels", channels}, {"wall_time_s", wall_seconds() - started_s_}};
+                 {"channels", channels}, {"wall_time_s", wall_seconds() - started_s_}, {"unix_time_s", unix_seconds()}};
   std::string policies;
   for (const auto& ch : channels) {
     const ChannelSpec& spec = scenario_.channels.at(ch);
@@ -486,7 +511,7 @@ void OrchestratorNode::fault(const std::string& participant, const std::string& 
       case FaultPolicy::Hold: overrides_[ch] = kHoldSource; break;
       case FaultPolicy::Zero: overrides_[ch] = kZeroSource; break;
       case FaultPolicy::Failover:
-        if (dead_.count(spec.standby) || participant == spec.standby) {
+        if (dead_.count(spec.standby) || gone_.count(spec.standby) || participant == spec.standby) {
           record["policy"] = "failover";
           record["detail"] = detail + "; standby " + spec.standby + " unavailable";
           faults_.push_back(record);
@@ -526,9 +551,79 @@ void OrchestratorNode::fault(const std::string& participant, const std::string& 
   flush_commands();
 }
 
+void OrchestratorNode::on_liveliness(const std::string& id, bool alive, const wire::Sender& writer) {
+  std::lock_guard<std::mutex> lock(mu_);
+  if (mode_ == Mode::Ended || (id != kPlantId && !scenario_.find_controller(id))) return;
+  const bool was_lost = not_alive_.count(id) > 0;
+  if (alive == !was_lost) return;  // another reader's report of the same change
+  if (alive) {
+    not_alive_.erase(id);
+  } else {
+    not_alive_[id] = wall_seconds();
+  }
+  if (mode_ != Mode::Waiting && !dead_.count(id))
+    log_event("liveliness", last_state_step_, {{"participant", id}, {"alive", alive}, {"writer_guid", writer.writer_guid}});
+}
+
+bool OrchestratorNode::takes_part_now(const std::string& id) const {
+  if (last_state_step_ < 0) return required_.count(id) > 0;  // the start grant's assignment
+  return takes_part(last_state_.assignment, id) || (grant_ && takes_part(grant_->next_assignment, id));
+}
+
+void OrchestratorNode::lost(const std::string& id, const std::string& kind, const std::string& detail) {
+  if (mode_ == Mode::Ended || dead_.count(id) || (id != kPlantId && !scenario_.find_controller(id))) return;
+  if (mode_ == Mode::Waiting) {
+    if (id == kPlantId || required_.count(id)) finish("error", id + " " + kind + " before the start: " + detail);
+    return;
+  }
+  if (id == kPlantId || takes_part_now(id)) {
+    fault(id, kind, std::max<int64_t>(0, last_state_step_), detail);
+    return;
+  }
+  if (gone_.count(id)) return;
+  gone_[id] = Gone{kind, detail};
+  log_event("left", last_state_step_, {{"participant", id}, {"kind", kind}, {"detail", detail}});
+}
+
+void OrchestratorNode::judge_liveliness(double now) {
+  // After a stall of this process, its lease checks ran before it heard the backlog of samples
+  // that were sent while it slept: give every peer two leases to be heard again.
+  const double lease_s = scenario_.runtime.liveliness_lease_s;
+  if (now - resumed_s_ < 2 * lease_s + 0.25) return;
+  for (auto it = not_alive_.begin(); it != not_alive_.end();) {
+    auto heard = heard_s_.find(it->first);
+    if (dead_.count(it->first) || gone_.count(it->first) || (heard != heard_s_.end() && heard->second > it->second)) {
+      ++it;  // judged already, or alive after all
+      continue;
+    }
+    const std::string id = it->first;
+    std::ostringstream d;
+    d << "its DDS liveliness (lease " << lease_s << " s) was lost " << now - it->second << " s ago: dead, stopped or cut off";
+    ++it;
+    lost(id, "lost_liveliness", d.str());
+    if (mode_ == Mode::Ended) return;
+  }
+}
+
+void OrchestratorNode::forgive_own_stall(double now, double stalled_s) {
+  resumed_s_ = now;
+  const double timeout_s = scenario_.runtime.step_timeout_s;
+  for (auto& [k, sc] : steps_) sc.deadline_s = std::max(sc.deadline_s, now + timeout_s);
+  plant_deadline_s_ = std::max(plant_deadline_s_, now + timeout_s);
+  for (auto& [id, t] : not_alive_) t = std::max(t, now);  // to be heard from after now, or lost
+  if (stalled_s > 0.5 * timeout_s) {
+    spdlog::warn("orchestrator: did not run for {:.2f} s (stopped or starved); every deadline starts again now", stalled_s);
+    log_event("orchestrator_stalled", last_state_step_, {{"stalled_s", stalled_s}});
+  }
+}
+
 // ---------------------------------------------------------------- housekeeping
 
 void OrchestratorNode::tick(double now) {
+  const double stalled_s = last_tick_s_ > 0 ? now - last_tick_s_ : 0;
+  last_tick_s_ = now;
+  // The loop ticks every 2 ms: a gap this long means this process did not run.
+  if (stalled_s > 0.1 && (mode_ == Mode::Running || mode_ == Mode::Paused)) forgive_own_stall(now, stalled_s);
   log_new_rejections();
   if (mode_ != Mode::Ended) {
     if (auto e = recorder_.io_error()) {  // the record is incomplete from here on: stop at once
@@ -554,8 +649,23 @@ void OrchestratorNode::tick(double now) {
   }
   if (mode_ == Mode::Ended) return;
   if (!options_.debug) {
+    judge_liveliness(now);
+    if (mode_ == Mode::Ended) return;
+    // The plant says hello every kPlantIdleHello_s while a step waits: silence means it is dead
+    // or stopped, whatever else is missing.
+    auto plant = heard_s_.find(kPlantId);
+    const double plant_heard_s = std::max({plant != heard_s_.end() ? plant->second : 0.0, started_s_, resumed_s_});
+    if (now - plant_heard_s > std::max(scenario_.runtime.step_timeout_s, 3 * kPlantIdleHello_s)) {
+      std::ostringstream d;
+      d << "nothing from the plant (no state, no hello) for " << now - plant_heard_s << " s";
+      fault(kPlantId, "timeout", last_state_step_ + 1, d.str());
+      return;
+    }
     for (const auto& [k, sc] : steps_) {
       if (!sc.have_state || now < sc.deadline_s || step_complete(sc)) continue;
+      // Only a plant heard from since the deadline proves that State{k} was out and the
+      // controllers are the late ones; a silent plant is judged above.
+      if (plant_heard_s <= sc.deadline_s) break;
       std::vector<std::string> missing;
       for (const auto& id : participants_of(sc.assignment))
         if (!dead_.count(id) && !sc.received.count(id)) missing.push_back(id);
@@ -583,6 +693,7 @@ void OrchestratorNode::tick(double now) {
       // writers died mid-write. They are the faulty ones; each channel's policy applies.
       auto reported = grant_ ? plant_missing_.find(last_state_step_) : plant_missing_.end();
       if (reported != plant_missing_.end()) {
+        if (plant_heard_s <= plant_deadline_s_) return;  // alive past the deadline, or judged silent above
         const int64_t step = last_state_step_;
         const std::vector<std::string> missing = reported->second;
         plant_missing_.erase(reported);
@@ -594,12 +705,9 @@ void OrchestratorNode::tick(double now) {
         return;
       }
       const int64_t k = last_state_step_ + 1;
-      json record = {{"participant", kPlantId}, {"kind", "timeout"}, {"step", k}, {"policy", "abort"},
-                     {"detail", "no state for step " + std::to_string(k)}, {"wall_time_s", now - started_s_}};
-      faults_.push_back(record);
-      log_event("fault", k, record);
-      finish("fault", "plant: no state for step " + std::to_string(k) + " within " +
-                          std::to_string(scenario_.runtime.step_timeout_s) + " s of its grant");
+      std::ostringstream d;
+      d << "no state for step " << k << " within " << scenario_.runtime.step_timeout_s << " s of its grant";
+      fault(kPlantId, "timeout", k, d.str());
       return;
     }
   }
@@ -660,6 +768,12 @@ std::string OrchestratorNode::reply_to(const wire::ControlRequestMsg& req) {
         for (const auto& sh : ca.shadows) s << " (shadow " << sh << ")";
       }
       return s.str();
+    }
+    if (req.verb == "lost") {  // the launcher saw a child exit or stop: PARTICIPANT KIND DETAIL
+      if (a.size() < 3) return "error: lost needs PARTICIPANT KIND DETAIL";
+      if (options_.debug && a[1] == "stopped") return "ignored under --debug (a stopped process may sit in a debugger)";
+      lost(a[0], a[1], a[2]);
+      return "noted: " + a[0] + " " + a[1];
     }
     if (mode_ == Mode::Waiting && req.verb != "stop") return "error: the run has not started yet";
     if (req.verb == "pause") {

@@ -60,6 +60,7 @@ class OrchestratorNode {
   void on_announcements();
   void on_control();
   void on_events();
+  void on_liveliness(const std::string& id, bool alive, const wire::Sender& writer);
 
   // All below run with mu_ held.
   void tick(double now);
@@ -81,6 +82,19 @@ class OrchestratorNode {
   /// Puts the roster into `grant` if it changed since the last grant that carried it.
   void attach_roster(wire::GrantMsg& grant);
   void fault(const std::string& participant, const std::string& kind, int64_t step, const std::string& detail);
+  /// `id` has died, stopped or lost its liveliness: a fault if it takes part in the run now (the
+  /// plant always does), else remembered as gone and faulted once an assignment names it.
+  void lost(const std::string& id, const std::string& kind, const std::string& detail);
+  /// Takes part in the newest step or in the one granted next.
+  bool takes_part_now(const std::string& id) const;
+  /// The peers whose liveliness was lost, and who have not been heard from since, are lost.
+  void judge_liveliness(double now);
+  /// After this process itself did not run for a while (SIGSTOP, starved), nobody is late for
+  /// that time: every deadline starts again from now, and liveliness is judged again only once
+  /// the peers have had the time to be heard.
+  void forgive_own_stall(double now, double stalled_s);
+  /// Marks a sample of a pinned participant: it was alive when it sent it.
+  void heard_from(const std::string& id) { heard_s_[id] = wall_seconds(); }
   std::vector<wire::ChannelSource> sources_for(const wire::Assignment& assignment) const;
   wire::Assignment assignment_for(const std::string& phase, int64_t step);
   void maybe_grant();
@@ -139,6 +153,14 @@ class OrchestratorNode {
   PendingSwaps pending_;
   std::map<std::string, std::set<std::string>> extra_shadows_;
   std::set<std::string> dead_;
+  struct Gone {
+    std::string kind, detail;
+  };
+  std::map<std::string, Gone> gone_;  // lost while taking no part: faulted if an assignment names them
+  std::map<std::string, double> not_alive_;  // id -> wall time its liveliness was lost (not regained since)
+  std::map<std::string, double> heard_s_;    // id -> wall time of its newest sample here
+  double last_tick_s_ = 0;                   // wall time of the previous tick
+  double resumed_s_ = -1e9;                  // when this process last ran again after a stall
 
   long grant_budget_ = -1;  // >= 0: grants left before pausing (ctl step N)
   std::optional<int64_t> run_to_ns_;

@@ -27,7 +27,7 @@ PlantNode::PlantNode(const Scenario& scenario, const PlantNodeOptions& options)
     : scenario_(scenario),
       options_(options),
       model_(scenario),
-      domain_(scenario.runtime.domain_id, options.run_id, kPlantId),
+      domain_(scenario.runtime.domain_id, options.run_id, kPlantId, scenario.runtime.liveliness_lease_s),
       state_writer_(domain_),
       announce_writer_(domain_),
       event_writer_(domain_),
@@ -199,8 +199,11 @@ void PlantNode::publish_state() {
 /// While it is not stepping (before the start; a step waiting 10 ms or more, e.g. paused), the
 /// plant says hello on its State stream: a State for step -1 with no plant data. A reader counts
 /// the plant as reaching it only once some State has arrived: a match alone does not prove it.
+/// After the start a hello says the plant is alive while a step waits, every kPlantIdleHello_s: no
+/// more often, so that a stopped orchestrator's backlog of them (the writer keeps the last 64)
+/// cannot push out the State it has not read yet.
 void PlantNode::say_hello_if_idle(double now) {
-  if (step_ >= 0 && now - last_state_s_ < 0.01) return;
+  if (step_ >= 0 && now - last_state_s_ < kPlantIdleHello_s) return;
   wire::StateMsg hello;
   hello.header = hello_header(options_.run_id, kPlantId);
   if (!options_.mute_hello) state_writer_.write(hello);

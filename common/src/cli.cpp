@@ -73,6 +73,11 @@ double wall_seconds() {
   return duration<double>(steady_clock::now().time_since_epoch()).count();
 }
 
+double unix_seconds() {
+  using namespace std::chrono;
+  return duration<double>(system_clock::now().time_since_epoch()).count();
+}
+
 std::string hostname() {
   char buf[256] = {0};
   gethostname(buf, sizeof buf - 1);

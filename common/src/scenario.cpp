@@ -868,12 +868,14 @@ std::vector<ScheduledAssign> read_schedule(const Reader& r, const json& v, const
 }
 
 RuntimeSpec read_runtime(const Reader& r, const json& v, const std::string& p) {
-  r.object(v, p, {"step_timeout_s", "start_timeout_s", "domain_id"});
+  r.object(v, p, {"step_timeout_s", "start_timeout_s", "liveliness_lease_s", "domain_id"});
   RuntimeSpec rt;
   if (const json* t = Reader::optional(v, "step_timeout_s"))
     rt.step_timeout_s = r.positive(*t, sub(p, "step_timeout_s"));
   if (const json* t = Reader::optional(v, "start_timeout_s"))
     rt.start_timeout_s = r.positive(*t, sub(p, "start_timeout_s"));
+  if (const json* t = Reader::optional(v, "liveliness_lease_s"))
+    rt.liveliness_lease_s = r.positive(*t, sub(p, "liveliness_lease_s"));
   if (const json* d = Reader::optional(v, "domain_id"))
     rt.domain_id = static_cast<int>(r.integer(*d, sub(p, "domain_id"), 0, 230, "an integer in 0..230"));
   return rt;

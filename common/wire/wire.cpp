@@ -405,7 +405,7 @@ std::string hex(const dds_guid_t& g) {
 }
 
 dds_qos_t* make_qos(Durability durability, Delivery delivery, const std::string& user_data) {
-  dds_qos_t* qos = dds_create_qos();
+  dds_qos_t* qos = dds_create_qos();  // liveliness: the readers request none (any writer matches)
   if (delivery == Delivery::Reliable) {
     dds_qset_reliability(qos, DDS_RELIABILITY_RELIABLE, DDS_SECS(10));
   } else {
@@ -467,6 +467,22 @@ struct Domain::Impl {
   std::set<std::string> trust_first;
   std::map<std::string, RejectedSender> rejected;  // by participant GUID
   std::vector<std::string> fresh;                  // first rejected since new_rejected_senders()
+  Domain::LivelinessCallback on_liveliness;
+
+  /// A matched writer's liveliness changed: tells the callback, if the writer's participant is
+  /// pinned (a stranger's writers are not this run's business).
+  void liveliness_changed(const Sender& writer, bool alive) {
+    Domain::LivelinessCallback callback;
+    std::string id;
+    {
+      std::lock_guard<std::mutex> lock(mu);
+      auto it = pinned_as.find(writer.participant_guid);
+      if (it == pinned_as.end() || !on_liveliness) return;
+      id = it->second;
+      callback = on_liveliness;
+    }
+    callback(id, alive, writer);
+  }
 
   void pin_locked(const std::string& id, const Sender& s) {
     pins[id] = s.participant_guid;
@@ -526,6 +542,11 @@ std::string Sender::describe() const {
   if (!host.empty()) d += " on " + host;
   if (pid) d += ", pid " + std::to_string(pid);
   return d + ")";
+}
+
+void Domain::on_liveliness(LivelinessCallback callback) {
+  std::lock_guard<std::mutex> lock(impl_->mu);
+  impl_->on_liveliness = std::move(callback);
 }
 
 void Domain::trust_first_only(const std::vector<std::string>& ids) {
@@ -656,8 +677,8 @@ std::string default_dds_config_path() {
   return "configs/dds/localhost.xml";
 }
 
-Domain::Domain(int domain_id, const std::string& run_id, const std::string& participant_id)
-    : run_id_(run_id), participant_id_(participant_id), impl_(std::make_unique<Impl>()) {
+Domain::Domain(int domain_id, const std::string& run_id, const std::string& participant_id, double liveliness_lease_s)
+    : run_id_(run_id), participant_id_(participant_id), liveliness_lease_s_(liveliness_lease_s), impl_(std::make_unique<Impl>()) {
   ensure_config();
   dds_qos_t* pqos = dds_create_qos();
   dds_qset_userdata(pqos, participant_id.data(), participant_id.size());
@@ -692,6 +713,10 @@ template <class Msg>
 Writer<Msg>::Writer(Domain& domain) {
   dds_entity_t topic = make_topic<Msg>(domain.participant_handle());
   dds_qos_t* qos = make_qos(Traits<Msg>::durability, Delivery::Reliable, domain.participant_id());
+  // Asserted by the participant itself while the process runs (Cyclone sends a liveliness
+  // message at least once a lease when nothing else goes out): a reader learns of a SIGKILL or
+  // a SIGSTOP within about a lease, on any host.
+  dds_qset_liveliness(qos, DDS_LIVELINESS_AUTOMATIC, static_cast<dds_duration_t>(domain.liveliness_lease_s() * 1e9));
   writer_ = dds_create_writer(domain.publisher_handle(), topic, qos, nullptr);
   dds_delete_qos(qos);
   check(writer_, Traits<Msg>::topic);
@@ -745,6 +770,16 @@ void Reader<Msg>::install_listener() {
     auto* self = static_cast<Reader<Msg>*>(arg);
     if (status.current_count_change > 0)
       self->publications_->sender(reader, status.last_publication_handle, self->domain_.impl());
+  });
+  dds_lset_liveliness_changed(listener, [](dds_entity_t reader, const dds_liveliness_changed_status_t status, void* arg) {
+    auto* self = static_cast<Reader<Msg>*>(arg);
+    // Lost: its lease expired (not_alive up), or it left while alive (alive down, not_alive
+    // unchanged). Regained: back from not alive.
+    const bool lost = status.not_alive_count_change > 0 || (status.alive_count_change < 0 && status.not_alive_count_change == 0);
+    const bool regained = status.alive_count_change > 0 && status.not_alive_count_change < 0;
+    if (!lost && !regained) return;
+    const Sender& writer = self->publications_->sender(reader, status.last_publication_handle, self->domain_.impl());
+    self->domain_.impl().liveliness_changed(writer, regained);
   });
   if (callback_)
     dds_lset_data_available(listener, [](dds_entity_t, void* arg) {

@@ -95,7 +95,8 @@ h.check([int(r["step"]) for r in rows] == list(range(s["steps"] + 1)), "failover
 # SIGSTOP (a hung controller) is detected the same way.
 code, s, dt, out = kill_mid_run("sigstop", scenario_with("sigstop"), "attitude_pd", sig=signal.SIGSTOP)
 h.check(code == 2 and s and s["faults"] and s["faults"][0]["participant"] == "attitude_pd"
-        and s["faults"][0]["kind"] == "timeout", "SIGSTOP of attitude_pd: fault, named", s and s["faults"])
+        and s["faults"][0]["kind"] in ("stopped", "lost_liveliness", "timeout"), "SIGSTOP of attitude_pd: fault, named (%s)"
+        % (s and s["faults"] and s["faults"][0]["kind"]), s and s["faults"])
 h.check(dt < 2.0, "SIGSTOP: detected and summarised %.2f s after the signal (< 2 s)" % dt)
 
 # --debug: no wall-clock timeouts, so a controller may sit in a debugger (here: stopped for 2 s).

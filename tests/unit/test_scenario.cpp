@@ -169,6 +169,7 @@ TEST(ScenarioDefault, LoadsWithExpectedValues) {
   EXPECT_TRUE(s.schedule.empty());
   EXPECT_DOUBLE_EQ(s.runtime.step_timeout_s, 0.5);
   EXPECT_DOUBLE_EQ(s.runtime.start_timeout_s, 30);
+  EXPECT_DOUBLE_EQ(s.runtime.liveliness_lease_s, 0.5);
   EXPECT_EQ(s.runtime.domain_id, 0);
 
   EXPECT_EQ(ffsr::channel_width(s.robot, "wheels"), 3);

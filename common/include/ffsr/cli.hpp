@@ -30,6 +30,9 @@ void install_stop_handlers();
 
 /// Monotonic wall clock in seconds (timeouts only: nothing in the physics uses it).
 double wall_seconds();
+/// Seconds since the Unix epoch (system clock): when something happened, for people and tests
+/// that compare with other processes' clocks.
+double unix_seconds();
 std::string hostname();
 
 /// Fault injection for tests, `--inject drop-command:CONTROLLER@STEP`: the receiver drops that

@@ -35,6 +35,9 @@ inline wire::Header hello_header(const std::string& run_id, const std::string& w
 inline bool is_hello(const wire::Header& header, const std::string& run_id) {
   return header.step == kHelloStep && header.run_id == run_id;
 }
+/// After the start, the plant says hello this often while a step waits: the orchestrator hears
+/// a living plant at least this often (docs/architecture.md, Faults).
+inline constexpr double kPlantIdleHello_s = 0.1;
 
 /// Why a sample header is not acceptable for `expected_step`, or nullopt if it is.
 std::optional<std::string> check_header(const wire::Header& header, const std::string& run_id, uint32_t epoch,

@@ -184,6 +184,7 @@ struct ControllerSpec {
 struct RuntimeSpec {
   double step_timeout_s = 0.5;    // wall clock: a missing sample for this long is a fault
   double start_timeout_s = 30;    // wall clock: participants must be matched within this
+  double liveliness_lease_s = 0.5;  // wall clock: a process silent this long (dead, stopped) has lost its liveliness
   int domain_id = 0;
 };
 

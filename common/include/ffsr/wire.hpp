@@ -163,7 +163,10 @@ struct RejectedSender {
 /// sender. ControlRequest is open to anyone: the orchestrator checks its token.
 class Domain {
  public:
-  Domain(int domain_id, const std::string& run_id, const std::string& participant_id);
+  /// `liveliness_lease_s`: every writer of this participant offers automatic liveliness with
+  /// this lease, so that a reader anywhere learns within about that time that the process has
+  /// died or stopped (see on_liveliness).
+  Domain(int domain_id, const std::string& run_id, const std::string& participant_id, double liveliness_lease_s = 0.5);
   ~Domain();
   Domain(const Domain&) = delete;
   Domain& operator=(const Domain&) = delete;
@@ -193,6 +196,14 @@ class Domain {
   /// The senders rejected for the first time since the last call.
   std::vector<RejectedSender> new_rejected_senders();
 
+  /// Called (on a middleware thread) when a writer of a pinned participant that one of this
+  /// domain's readers matches loses its liveliness (its lease expired: the process died or is
+  /// stopped), leaves while alive (`alive` false), or regains it (`alive` true). The same
+  /// change may be reported once per reader that matches one of its writers.
+  using LivelinessCallback = std::function<void(const std::string& participant_id, bool alive, const Sender& writer)>;
+  void on_liveliness(LivelinessCallback callback);
+  double liveliness_lease_s() const { return liveliness_lease_s_; }
+
   int32_t participant_handle() const { return participant_; }
   int32_t publisher_handle() const { return publisher_; }
   int32_t subscriber_handle() const { return subscriber_; }
@@ -202,6 +213,7 @@ class Domain {
 
  private:
   std::string run_id_, participant_id_, guid_;
+  double liveliness_lease_s_ = 0.5;
   int32_t participant_ = 0, publisher_ = 0, subscriber_ = 0;
   std::unique_ptr<Impl> impl_;
 };
