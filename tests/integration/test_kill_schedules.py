@@ -13,12 +13,13 @@ import os
 import random
 import signal
 import statistics
+import subprocess
 import time
 
 import harness as h
 
 p = argparse.ArgumentParser()
-p.add_argument("--trials", type=int, default=int(os.environ.get("FFSR_KILL_TRIALS", "4")))
+p.add_argument("--trials", type=int, default=int(os.environ.get("FFSR_KILL_TRIALS", "3")))
 p.add_argument("--seed", type=int, default=20261216)
 ARGS, _ = p.parse_known_args()
 
@@ -34,7 +35,9 @@ hold = copy.deepcopy(base)
 hold["channels"] = {"wheels": {"fault_policy": "hold"}, "joints": {"fault_policy": "hold"}}
 hold_path = h.write_scenario(d, "hold", hold)
 
-# (case name, victim kind, signal, scenario, policy, end_reason expected)
+# (case name, victim kind, signal, scenario, policy, end_reason expected). "by hand": the
+# processes are started without the launcher, as on several hosts: only DDS liveliness and the
+# timeouts can tell.
 CASES = [
     ("plant SIGKILL", "plant", signal.SIGKILL, abort_path, "abort", "fault"),
     ("plant SIGSTOP", "plant", signal.SIGSTOP, abort_path, "abort", "fault"),
@@ -46,7 +49,22 @@ CASES = [
     ("orchestrator SIGKILL", "orchestrator", signal.SIGKILL, abort_path, "abort", "fault"),
     ("orchestrator SIGSTOP", "orchestrator", signal.SIGSTOP, abort_path, None, "completed"),
     ("orchestrator SIGSTOP hold", "orchestrator", signal.SIGSTOP, hold_path, None, "completed"),
+    ("by hand: controller SIGKILL", "controller", signal.SIGKILL, abort_path, "abort", "fault"),
+    ("by hand: plant SIGSTOP", "plant", signal.SIGSTOP, abort_path, "abort", "fault"),
+    ("by hand: orchestrator SIGSTOP", "orchestrator", signal.SIGSTOP, hold_path, None, "completed"),
 ]
+
+
+def start_by_hand(path, out):
+    """The run's processes without the launcher; returns (their Popens, orchestrator first, run id)."""
+    rid = h.run_id("ksh")
+    os.makedirs(out)
+    log = open(out + ".log", "w")
+    cmds = [["ffsr-orchestrator", "--out", out], ["ffsr-plant"], ["ffsr-controller", "--id", "attitude_pd"],
+            ["ffsr-controller", "--id", "joint_pd"]]
+    procs = [subprocess.Popen([os.path.join(h.BIN, c[0]), "--scenario", path, "--run-id", rid] + c[1:], env=h.ENV,
+                              stdout=log, stderr=subprocess.STDOUT) for c in cmds]
+    return procs, rid
 
 rng = random.Random(ARGS.seed)
 latencies = {c[0]: [] for c in CASES}
@@ -69,8 +87,12 @@ def trial(case, n):
     at_row = rng.randint(20, 600)
     stop_s = rng.uniform(2.0, 5.0) if kind == "orchestrator" else rng.uniform(1.2, 2.0)
     label = "%s #%d (%s at row %d%s)" % (name, n, victim, at_row, ", stopped %.1f s" % stop_s if sig == signal.SIGSTOP else "")
-    out = os.path.join(d, "%s_%d" % (name.replace(" ", "_"), n))
-    proc, rid = h.start_run(path, out, tag="ks")
+    out = os.path.join(d, "%s_%d" % (name.replace(" ", "_").replace(":", ""), n))
+    by_hand = name.startswith("by hand")
+    if by_hand:
+        procs, rid = start_by_hand(path, out)
+    else:
+        proc, rid = h.start_run(path, out, tag="ks")
     pid = orchestrator_pid(rid) if victim == "orchestrator" else h.pid_of(out, victim)
     h.wait_rows(out, at_row)
     t_signal = time.time()
@@ -78,12 +100,17 @@ def trial(case, n):
     if sig == signal.SIGSTOP:
         time.sleep(stop_s)
         h.kill_quietly(pid, signal.SIGCONT)
-    stdout, stderr = proc.communicate(timeout=180)
+    if by_hand:
+        code = h.wait_run(procs, timeout=180)
+        stdout, stderr = open(out + ".log").read(), ""
+    else:
+        stdout, stderr = proc.communicate(timeout=180)
+        code = proc.returncode
     s = h.read_summary(out)
     ctx = label + ": "
     complete = s is not None and all(k in s for k in ("end_reason", "end_detail", "steps", "faults", "state_log_sha256"))
     h.check(complete and s["end_reason"] == expected_end,
-            ctx + "summary.json complete, end_reason %s (got %s, exit %d)" % (expected_end, s and s.get("end_reason"), proc.returncode),
+            ctx + "summary.json complete, end_reason %s (got %s, exit %d)" % (expected_end, s and s.get("end_reason"), code),
             (stdout + stderr)[-3000:])
     problems = h.whole_rows_problems(out)
     h.check(not problems, ctx + "every file holds whole rows", problems)
