@@ -47,6 +47,16 @@ def load_default():
         return json.load(f)
 
 
+def long_run(sim_s):
+    """pd_reach with its one phase `reach` lasting `sim_s` simulated seconds and no early exit, so
+    that there is a "mid-run" to kill in."""
+    s = load_default()
+    s["phases"] = [{"name": "reach", "assign": {"wheels": "attitude_pd", "joints": "joint_pd"},
+                    "exits": [{"to": "end", "after_s": sim_s}]}]
+    s["max_time_s"] = 2 * sim_s
+    return s
+
+
 def write_scenario(folder, name, scenario):
     path = os.path.join(folder, name + ".json")
     with open(path, "w") as f:

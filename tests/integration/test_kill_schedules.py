@@ -24,12 +24,9 @@ p.add_argument("--seed", type=int, default=20261216)
 ARGS, _ = p.parse_known_args()
 
 d = h.scratch("kill_schedules")
-base = h.load_default()
 # Long enough for a random step (20..600) to kill at on a loaded machine, short enough for many
 # trials: 15 s simulated.
-base["phases"] = [{"name": "reach", "assign": {"wheels": "attitude_pd", "joints": "joint_pd"},
-                   "exits": [{"to": "end", "after_s": 15}]}]
-base["max_time_s"] = 30
+base = h.long_run(15)
 abort_path = h.write_scenario(d, "abort", base)
 hold = copy.deepcopy(base)
 hold["channels"] = {"wheels": {"fault_policy": "hold"}, "joints": {"fault_policy": "hold"}}

@@ -12,11 +12,7 @@ import time
 import harness as h
 
 d = h.scratch("orchestrator_killed")
-long_run = h.load_default()
-# A long run, so that there is a "mid-run" to kill in: 100 s simulated, no early exit.
-long_run["phases"] = [{"name": "reach", "assign": {"wheels": "attitude_pd", "joints": "joint_pd"},
-                       "exits": [{"to": "end", "after_s": 100}]}]
-long_run["max_time_s"] = 200
+long_run = h.long_run(100)
 path = h.write_scenario(d, "long", long_run)
 long_run["channels"] = {"wheels": {"fault_policy": "abort"}, "joints": {"fault_policy": "hold"}}
 hold_path = h.write_scenario(d, "long_hold", long_run)
