@@ -138,14 +138,14 @@ std::vector<TopicGrant> security_grants(const Scenario& scenario) {
                     control = topic_name<ControlRequestMsg>(), reply = topic_name<ControlReplyMsg>(),
                     status = topic_name<RunStatusMsg>();
   // What each process's Writers and Readers are (plant_node.hpp, orchestrator_node.hpp,
-  // controller_clients/main.cpp, launcher.cpp). The orchestrator also reads Grant and RunStatus
+  // controller_clients/main.cpp, launcher.cpp, whose ChildNotices write ControlRequests). The orchestrator also reads Grant and RunStatus
   // to hear a second orchestrator of its run id.
   std::vector<TopicGrant> g = {
       {kPlantId, {state, announce, event}, {grant, command, status}},
       {kOrchestratorId, {grant, event, status, reply}, {state, command, announce, control, event, grant, status}},
   };
   for (const auto& c : scenario.controllers) g.push_back({c.id, {command, announce}, {state, status}});
-  g.push_back({"launcher", {}, {announce, status}});
+  g.push_back({"launcher", {control}, {announce, status, reply}});  // its notices of children that died or stopped
   g.push_back({"ctl", {control}, {reply}});
   // Everything a telemetry tool may want, never ControlRequest: it carries the run's token.
   g.push_back({"observer", {}, {state, command, grant, announce, event, status, reply}});
