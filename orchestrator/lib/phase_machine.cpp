@@ -15,49 +15,33 @@ double max_abs(const std::vector<double>& v) {
   for (double x : v) m = std::max(m, std::abs(x));
   return m;
 }
-const char* signal_name(Condition::Signal s) {
-  switch (s) {
-    case Condition::Signal::EeDistance: return "ee_distance_m";
-    case Condition::Signal::EeSpeed: return "ee_speed_m_s";
-    case Condition::Signal::BaseRate: return "base_rate_rad_s";
-    case Condition::Signal::JointRate: return "joint_rate_rad_s";
-    case Condition::Signal::WheelSpeed: return "wheel_speed_rad_s";
-    case Condition::Signal::SimTime: return "sim_time_s";
-    case Condition::Signal::PhaseTime: return "phase_time_s";
-    case Condition::Signal::EeToGrappleDistance: return "ee_to_grapple_distance_m";
-    case Condition::Signal::EeToGrappleSpeed: return "ee_to_grapple_speed_m_s";
-    case Condition::Signal::ContactForce: return "contact_force_N";
-    case Condition::Signal::TargetAttached: return "target_attached";
-    case Condition::Signal::InsertionDepth: return "insertion_depth_m";
-    case Condition::Signal::TargetRate: return "target_rate_rad_s";
-  }
-  return "?";
-}
-
-
-// How a person reads a guard signal, and its unit (the suffix of the signal's name).
-struct SignalText {
+// A guard signal: its name in the scenario file, how a person reads it, and its unit (the
+// suffix of its name).
+struct SignalInfo {
+  const char* name;
   const char* what;
   const char* unit;
 };
-SignalText signal_text(Condition::Signal s) {
+SignalInfo signal_info(Condition::Signal s) {
   switch (s) {
-    case Condition::Signal::EeDistance: return {"tip distance to its goal", "m"};
-    case Condition::Signal::EeSpeed: return {"tip speed", "m/s"};
-    case Condition::Signal::BaseRate: return {"base rate", "rad/s"};
-    case Condition::Signal::JointRate: return {"joint rate", "rad/s"};
-    case Condition::Signal::WheelSpeed: return {"wheel speed", "rad/s"};
-    case Condition::Signal::SimTime: return {"time", "s"};
-    case Condition::Signal::PhaseTime: return {"phase time", "s"};
-    case Condition::Signal::EeToGrappleDistance: return {"tip distance to the grapple point", "m"};
-    case Condition::Signal::EeToGrappleSpeed: return {"tip speed relative to the grapple point", "m/s"};
-    case Condition::Signal::ContactForce: return {"contact force", "N"};
-    case Condition::Signal::TargetAttached: return {"target attached", ""};
-    case Condition::Signal::InsertionDepth: return {"insertion depth", "m"};
-    case Condition::Signal::TargetRate: return {"target rate", "rad/s"};
+    case Condition::Signal::EeDistance: return {"ee_distance_m", "tip distance to its goal", "m"};
+    case Condition::Signal::EeSpeed: return {"ee_speed_m_s", "tip speed", "m/s"};
+    case Condition::Signal::BaseRate: return {"base_rate_rad_s", "base rate", "rad/s"};
+    case Condition::Signal::JointRate: return {"joint_rate_rad_s", "joint rate", "rad/s"};
+    case Condition::Signal::WheelSpeed: return {"wheel_speed_rad_s", "wheel speed", "rad/s"};
+    case Condition::Signal::SimTime: return {"sim_time_s", "time", "s"};
+    case Condition::Signal::PhaseTime: return {"phase_time_s", "phase time", "s"};
+    case Condition::Signal::EeToGrappleDistance: return {"ee_to_grapple_distance_m", "tip distance to the grapple point", "m"};
+    case Condition::Signal::EeToGrappleSpeed:
+      return {"ee_to_grapple_speed_m_s", "tip speed relative to the grapple point", "m/s"};
+    case Condition::Signal::ContactForce: return {"contact_force_N", "contact force", "N"};
+    case Condition::Signal::TargetAttached: return {"target_attached", "target attached", ""};
+    case Condition::Signal::InsertionDepth: return {"insertion_depth_m", "insertion depth", "m"};
+    case Condition::Signal::TargetRate: return {"target_rate_rad_s", "target rate", "rad/s"};
   }
-  return {"?", ""};
+  return {"?", "?", ""};
 }
+const char* signal_name(Condition::Signal s) { return signal_info(s).name; }
 
 std::array<double, 3> difference(const std::array<double, 3>& a, const std::array<double, 3>& b) {
   return {a[0] - b[0], a[1] - b[1], a[2] - b[2]};
@@ -134,7 +118,7 @@ std::string PhaseMachine::waiting_for(long step, const PlantSnapshot& state) con
   out << "-> " << exit.to << ":";
   const char* sep = " ";
   for (const auto& c : exit.when) {
-    const SignalText text = signal_text(c.signal);
+    const SignalInfo text = signal_info(c.signal);
     const std::string unit = *text.unit ? std::string(" ") + text.unit : "";
     out << sep << text.what << " " << condition_signal(c, state, t, phase_t) << unit << " (needs " << (c.below ? "< " : "> ")
         << c.bound << unit << ")";
