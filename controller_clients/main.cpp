@@ -36,7 +36,7 @@ class ControllerClient {
         run_id_(run_id),
         debug_(debug),
         law_(make_controller(scenario, spec)),
-        domain_(scenario.runtime.domain_id, run_id, spec.id, scenario.runtime.liveliness_lease_s),
+        domain_(scenario.runtime.domain_id, run_id, spec.id, scenario.runtime.liveliness_lease_s, wire::discovery_from_name(scenario.runtime.discovery)),
         command_writer_(domain_),
         announce_writer_(domain_),
         state_reader_(domain_),

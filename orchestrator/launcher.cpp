@@ -6,6 +6,7 @@
 //   ffsr validate SCENARIO
 #include <fcntl.h>
 #include <sched.h>
+#include <sys/prctl.h>
 #include <sys/resource.h>
 #include <signal.h>
 #include <sys/ioctl.h>
@@ -22,6 +23,7 @@
 #include <fstream>
 #include <iostream>
 #include <map>
+#include <set>
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <thread>
@@ -117,10 +119,16 @@ std::map<std::string, Placement> pinned_placement(const Scenario& scenario) {
 
 pid_t spawn(const std::string& exe, const std::vector<std::string>& args, const std::string& log_path,
             const Placement& placement) {
+  const pid_t launcher = getpid();
   pid_t pid = fork();
   if (pid < 0) throw std::runtime_error(std::string("fork: ") + std::strerror(errno));
   if (pid == 0) {
     setpgid(0, 0);  // Ctrl-C on the terminal reaches the launcher only; it stops the rest in order
+    // A launcher that is killed (SIGKILL, its terminal gone) takes its run with it: SIGTERM,
+    // on which the orchestrator writes the summary and the others leave, instead of processes
+    // left waiting on the domain for good.
+    prctl(PR_SET_PDEATHSIG, SIGTERM);
+    if (getppid() != launcher) _exit(1);  // it died before the line above
     if (!placement.cpus.empty()) {  // inherited by every thread the process starts
       cpu_set_t set;
       CPU_ZERO(&set);
@@ -221,11 +229,13 @@ int exit_status_of(const std::string& end_reason) {
 
 /// The orchestrator's own last words (main's "ffsr-orchestrator: ..." line), if its log has them.
 std::string last_error_of(const std::string& log_path) {
-  const std::string prefix = "ffsr-orchestrator: ";
+  // Each program's last words: "ffsr-plant: what went wrong".
   std::ifstream in(log_path);
   std::string line, last;
-  while (std::getline(in, line))
-    if (line.rfind(prefix, 0) == 0) last = line.substr(prefix.size());
+  while (std::getline(in, line)) {
+    const size_t colon = line.find(": ");
+    if (line.rfind("ffsr-", 0) == 0 && colon != std::string::npos && line.find(' ') > colon) last = line.substr(colon + 2);
+  }
   return last;
 }
 
@@ -405,13 +415,13 @@ int cmd_run(const Args& args) {
   }
   std::optional<wire::Domain> domain;  // the launcher's own participant: the check below, then the run's status
   if (!args.has("in-process")) {
-    domain.emplace(scenario.runtime.domain_id, run_id, "launcher_" + std::to_string(getpid()), scenario.runtime.liveliness_lease_s);
+    domain.emplace(scenario.runtime.domain_id, run_id, "launcher_" + std::to_string(getpid()), scenario.runtime.liveliness_lease_s, wire::discovery_from_name(scenario.runtime.discovery));
     refuse_if_live(*domain);
   }
   make_dirs(out + "/logs");
   remove_stale(out + "/summary.json");  // else it would hide an orchestrator that dies
   remove_stale(out + "/control_token");  // a notice must carry this run's, not the last one's
-  write_run_json(out, run_id, scenario.runtime.domain_id, scenario_path, wire::security_dir());
+  write_run_json(out, run_id, scenario.runtime.domain_id, scenario_path, wire::security_dir(), scenario.runtime.discovery);
   if (!args.has("in-process")) {  // the run `ffsr ctl` acts on, for this user
     remember_run(run_id, out);
     set_current_run(run_id);
@@ -458,6 +468,7 @@ int cmd_run(const Args& args) {
   double last_print = 0;
   std::string shown_phase;
   std::map<std::string, bool> reported;
+  std::set<std::string> told;  // the reasons printed so far
   bool stopping = false;
   double orchestrator_ended_unix_s = 0;
   while (true) {
@@ -467,8 +478,14 @@ int cmd_run(const Args& args) {
       if (c.name == kOrchestratorId || last.mode == "ended") continue;
       if (!c.running && !reported[c.name]) {
         reported[c.name] = true;
-        std::cerr << "\nffsr: process " << c.name << " (pid " << c.pid << ") ended: " << describe_exit(c.status) << "\n";
-        notices.add(c.name, "died", "process " + std::to_string(c.pid) + " " + describe_exit(c.status));
+        // Its own last words, if it had any (a participant index it could not have, a bad argument).
+        // Said once: processes that all fail alike (no participant index left) make one line.
+        std::string how = describe_exit(c.status), why;
+        if (WIFEXITED(c.status) && WEXITSTATUS(c.status) != 0) why = last_error_of(out + "/logs/" + c.name + ".log");
+        if (!why.empty()) how += ": " + why;
+        if (why.empty() || told.insert(why).second)
+          std::cerr << "\nffsr: process " << c.name << " (pid " << c.pid << ") ended: " << how << "\n";
+        notices.add(c.name, "died", "process " + std::to_string(c.pid) + " " + how);
       }
       if (c.running && c.stopped != noticed_stopped[c.name]) {
         noticed_stopped[c.name] = c.stopped;
@@ -527,8 +544,9 @@ int cmd_run(const Args& args) {
   if (no_summary) {
     const std::string why = killed ? "" : last_error_of(out + "/logs/orchestrator.log");
     if (!why.empty()) how += ": " + why;
-    std::cerr << "ffsr: the orchestrator (pid " << children[0].pid << ") " << (killed ? "died" : "ended") << " (" << how
-              << ") without a summary; stopping the other processes\n";
+    if (why.empty() || !told.count(why))
+      std::cerr << "ffsr: the orchestrator (pid " << children[0].pid << ") " << (killed ? "died" : "ended") << " (" << how
+                << ") without a summary; stopping the other processes\n";
   } else {
     signal_all(children, 0, 3.0);  // they leave by themselves on the stop grant
   }
@@ -586,7 +604,8 @@ int cmd_ctl(const Args& args) {
   const std::string token = read_control_token(folder);
   const std::string secure = args.get("secure", run.value("secure", ""));  // a --secure run's keys
   if (!secure.empty()) wire::use_security(secure, "ctl");
-  wire::Domain domain(run["domain_id"].get<int>(), run_id, "ctl_" + std::to_string(getpid()));
+  wire::Domain domain(run["domain_id"].get<int>(), run_id, "ctl_" + std::to_string(getpid()), 0.5,
+                      wire::discovery_from_name(run.value("discovery", "run")));
   domain.trust_first_only({kOrchestratorId});
   wire::Writer<wire::ControlRequestMsg> requests(domain);
   wire::Reader<wire::ControlReplyMsg> replies(domain);

@@ -42,7 +42,7 @@ OrchestratorNode::OrchestratorNode(const Scenario& scenario, const OrchestratorO
       options_(options),
       recorder_(options.out_dir, scenario, options.mcap),
       phases_(scenario),
-      domain_(scenario.runtime.domain_id, options.run_id, kOrchestratorId, scenario.runtime.liveliness_lease_s),
+      domain_(scenario.runtime.domain_id, options.run_id, kOrchestratorId, scenario.runtime.liveliness_lease_s, wire::discovery_from_name(scenario.runtime.discovery)),
       grant_writer_(domain_),
       event_writer_(domain_),
       status_writer_(domain_),
@@ -73,7 +73,7 @@ OrchestratorNode::OrchestratorNode(const Scenario& scenario, const OrchestratorO
   domain_.trust_first_only(ids);
   // `ffsr ctl` finds the run by its folder, and is obeyed only with the token it finds there.
   if (access((options.out_dir + "/run.json").c_str(), F_OK) != 0)  // started by hand, not by `ffsr run`
-    write_run_json(options.out_dir, options.run_id, scenario.runtime.domain_id, options.scenario_path, wire::security_dir());
+    write_run_json(options.out_dir, options.run_id, scenario.runtime.domain_id, options.scenario_path, wire::security_dir(), scenario.runtime.discovery);
   control_token_ = create_control_token(options.out_dir);
   created_s_ = wall_seconds();
   state_reader_.on_data([this] { on_states(); });

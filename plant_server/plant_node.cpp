@@ -27,7 +27,7 @@ PlantNode::PlantNode(const Scenario& scenario, const PlantNodeOptions& options)
     : scenario_(scenario),
       options_(options),
       model_(scenario),
-      domain_(scenario.runtime.domain_id, options.run_id, kPlantId, scenario.runtime.liveliness_lease_s),
+      domain_(scenario.runtime.domain_id, options.run_id, kPlantId, scenario.runtime.liveliness_lease_s, wire::discovery_from_name(scenario.runtime.discovery)),
       state_writer_(domain_),
       announce_writer_(domain_),
       event_writer_(domain_),

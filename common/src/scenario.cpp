@@ -905,7 +905,7 @@ std::vector<ScheduledAssign> read_schedule(const Reader& r, const json& v, const
 }
 
 RuntimeSpec read_runtime(const Reader& r, const json& v, const std::string& p) {
-  r.object(v, p, {"step_timeout_s", "start_timeout_s", "liveliness_lease_s", "domain_id"});
+  r.object(v, p, {"step_timeout_s", "start_timeout_s", "liveliness_lease_s", "domain_id", "discovery"});
   RuntimeSpec rt;
   if (const json* t = Reader::optional(v, "step_timeout_s"))
     rt.step_timeout_s = r.positive(*t, sub(p, "step_timeout_s"));
@@ -915,6 +915,7 @@ RuntimeSpec read_runtime(const Reader& r, const json& v, const std::string& p) {
     rt.liveliness_lease_s = r.positive(*t, sub(p, "liveliness_lease_s"));
   if (const json* d = Reader::optional(v, "domain_id"))
     rt.domain_id = static_cast<int>(r.integer(*d, sub(p, "domain_id"), 0, 230, "an integer in 0..230"));
+  if (const json* d = Reader::optional(v, "discovery")) rt.discovery = r.one_of(*d, sub(p, "discovery"), {"run", "domain"});
   return rt;
 }
 

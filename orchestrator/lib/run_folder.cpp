@@ -1,4 +1,5 @@
 #include "ffsr/run_folder.hpp"
+#include "ffsr/wire.hpp"
 
 #include <fcntl.h>
 #include <pwd.h>
@@ -58,10 +59,12 @@ void make_dirs(const std::string& path, unsigned mode) {
 }
 
 void write_run_json(const std::string& out_dir, const std::string& run_id, int domain_id, const std::string& scenario_path,
-                    const std::string& secure_dir) {
+                    const std::string& secure_dir, const std::string& discovery) {
   const char* uri = std::getenv("CYCLONEDDS_URI");
-  const nlohmann::json run = {{"run_id", run_id}, {"domain_id", domain_id}, {"out", absolute(out_dir)},
-                              {"scenario", scenario_path}, {"cyclonedds_uri", uri ? uri : ""}, {"secure", secure_dir}};
+  nlohmann::json run = {{"run_id", run_id}, {"domain_id", domain_id}, {"out", absolute(out_dir)},
+                        {"scenario", scenario_path}, {"cyclonedds_uri", uri ? uri : ""}, {"secure", secure_dir},
+                        {"discovery", discovery}};
+  if (discovery == "run") run["discovery_tag"] = wire::discovery_tag(run_id);  // what a tool of this run sets
   write_file(out_dir + "/run.json", run.dump(2) + "\n", 0644);
 }
 

@@ -122,6 +122,8 @@ def read_state(out):
     """state.csv as (header names without units, list of rows as dicts of floats/strings)."""
     with open(os.path.join(out, "state.csv")) as f:
         rows = list(csv.reader(f))
+    if not rows:  # made but empty: the orchestrator died before its header was written
+        return [], []
     names = [h.split(" {")[0] for h in rows[0]]
     data = []
     for r in rows[1:]:

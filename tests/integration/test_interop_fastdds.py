@@ -12,7 +12,11 @@ h.check(os.path.exists(listener_exe), "the Fast DDS client is built (needs libfa
 if not os.path.exists(listener_exe):
     h.done()
 
-scenario = os.path.join(h.ROOT, "configs", "pd_reach.json")
+# Another vendor's participant cannot carry Cyclone's discovery tag: the run is discovered by
+# the whole domain ("discovery": "domain"), as docs/wire.md says for such tools.
+pd_reach = h.load_default()
+pd_reach.setdefault("runtime", {})["discovery"] = "domain"
+scenario = h.write_scenario(d, "pd_reach_domain", pd_reach)
 out = os.path.join(d, "run")
 p, rid = h.start_run(scenario, out, "--paused", tag="fdds")
 h.pid_of(out, "plant")

@@ -197,6 +197,13 @@ int main(int argc, char** argv) {
   const double until = now_s() + std::stod(get("timeout", "60"));
 
   const std::string self = get("name", "rogue");
+  // An informed attacker: it knows the run id, so it knows the run's discovery tag (docs/wire.md)
+  // and joins the run's discovery, unless told to stay untagged (--untagged).
+  if (!a.count("untagged")) {
+    const char* given = std::getenv("CYCLONEDDS_URI");
+    const std::string uri = std::string(given ? given : "") + (given ? "," : "") + "<Discovery><Tag>ffsr_" + r.run_id + "</Tag></Discovery>";
+    setenv("CYCLONEDDS_URI", uri.c_str(), 1);
+  }
   dds_qos_t* pq = dds_create_qos();
   dds_qset_userdata(pq, self.data(), self.size());
   if (a.count("secure-identity")) secure_qos(pq, get("keys", "."), a["secure-identity"]);

@@ -200,6 +200,10 @@ struct RuntimeSpec {
   double start_timeout_s = 30;    // wall clock: participants must be matched within this
   double liveliness_lease_s = 0.5;  // wall clock: a process silent this long (dead, stopped) has lost its liveliness
   int domain_id = 0;
+  /// Who a participant of the run discovers: "run" (the run's own participants only: a per-run
+  /// Cyclone discovery tag, so side-by-side runs cost each other nothing) or "domain" (every
+  /// participant of the domain: DDS tools of other vendors, or any tool that cannot set a tag).
+  std::string discovery = "run";
 };
 
 /// A scenario entry that moves a channel at a step (a scripted live swap).

@@ -169,6 +169,17 @@ void use_security(const std::string& keys_dir, const std::string& identity);
 /// The (absolute) keys folder use_security() set, "" for a plain run.
 const std::string& security_dir();
 
+/// Who a participant discovers (a scenario's runtime.discovery): only the participants of its
+/// own run (Run: Cyclone's Discovery/Tag set to discovery_tag(run id), so that runs side by
+/// side on one domain never exchange discovery data) or every participant of the domain
+/// (Domain: what a DDS tool of another vendor needs to see the run).
+enum class Discovery { Run, Domain };
+Discovery discovery_from_name(const std::string& name);  // "run" or "domain"
+/// The Cyclone DDS discovery tag of a run, "ffsr_" + run id. A tool joins a run with
+/// CYCLONEDDS_URI="file://...localhost.xml,<Discovery><Tag>ffsr_RUN_ID</Tag></Discovery>".
+/// It isolates, it does not protect: anyone who knows the run id can join (see --secure).
+std::string discovery_tag(const std::string& run_id);
+
 /// One DDS participant per process, joined to the run's partition. Its id is written
 /// into every endpoint's user data, so writers can tell which participants they reach.
 ///
@@ -182,10 +193,13 @@ const std::string& security_dir();
 /// sender. ControlRequest is open to anyone: the orchestrator checks its token.
 class Domain {
  public:
-  /// `liveliness_lease_s`: every writer of this participant offers automatic liveliness with
-  /// this lease, so that a reader anywhere learns within about that time that the process has
-  /// died or stopped (see on_liveliness).
-  Domain(int domain_id, const std::string& run_id, const std::string& participant_id, double liveliness_lease_s = 0.5);
+  /// `liveliness_lease_s`: every writer of this participant offers liveliness with this lease,
+  /// asserted by a thread of this Domain every quarter lease, so that a reader anywhere learns
+  /// within about that time that the process has died or stopped (see on_liveliness).
+  /// A participant index that cannot be had (every index up to the configuration's
+  /// MaxAutoParticipantIndex taken on this host and domain) throws a one-line error saying so.
+  Domain(int domain_id, const std::string& run_id, const std::string& participant_id, double liveliness_lease_s = 0.5,
+         Discovery discovery = Discovery::Run);
   ~Domain();
   Domain(const Domain&) = delete;
   Domain& operator=(const Domain&) = delete;
@@ -251,6 +265,7 @@ class Writer {
   std::vector<std::string> matched_reader_ids() const;
 
  private:
+  Domain& domain_;
   int32_t writer_ = 0;
 };
 

@@ -14,9 +14,9 @@ void make_dirs(const std::string& path, unsigned mode = 0755);
 void write_file(const std::string& path, const std::string& text, unsigned mode);
 
 /// run.json in `out_dir`: what `ffsr ctl` needs to reach the run (with the keys folder of a
-/// `--secure` run, "" otherwise).
+/// `--secure` run, "" otherwise, and its runtime.discovery, "run" or "domain").
 void write_run_json(const std::string& out_dir, const std::string& run_id, int domain_id, const std::string& scenario_path,
-                    const std::string& secure_dir);
+                    const std::string& secure_dir, const std::string& discovery);
 
 /// A new unguessable token (128 bits from /dev/urandom, in hex), written to
 /// `out_dir`/control_token with mode 0600: only the user who started the run can read it, and
