@@ -5,7 +5,8 @@ under `hold`. Every trial: the right process is named (and no other), within 1 s
 complete, and every file of the results folder holds whole rows. A stopped and resumed
 orchestrator is no fault of anyone's: that run completes.
 
-  python3 test_kill_schedules.py [--trials N] [--seed S]   (N trials per case; the issue asks 20)
+  python3 test_kill_schedules.py [--trials N] [--seed S] [--cases TEXT]   (N trials per case; the
+  issue asks 20, and 50 of the plant's and the stopped orchestrator's: --cases "plant|orchestrator SIGSTOP")
 """
 import argparse
 import copy
@@ -21,6 +22,7 @@ import harness as h
 p = argparse.ArgumentParser()
 p.add_argument("--trials", type=int, default=int(os.environ.get("FFSR_KILL_TRIALS", "3")))
 p.add_argument("--seed", type=int, default=20261216)
+p.add_argument("--cases", default="", help="only the cases whose name contains this (e.g. 'plant SIGKILL')")
 ARGS, _ = p.parse_known_args()
 
 d = h.scratch("kill_schedules")
@@ -63,6 +65,8 @@ def start_by_hand(path, out):
                               stdout=log, stderr=subprocess.STDOUT) for c in cmds]
     return procs, rid
 
+if ARGS.cases:
+    CASES = [c for c in CASES if any(part in c[0] for part in ARGS.cases.split("|"))]
 rng = random.Random(ARGS.seed)
 latencies = {c[0]: [] for c in CASES}
 outcomes = {c[0]: [] for c in CASES}
