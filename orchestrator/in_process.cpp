@@ -51,7 +51,7 @@ int run_in_process(const Scenario& scenario, const std::string& scenario_path, c
   for (const auto& ch : known_channels())
     torques[ch] = std::vector<double>(static_cast<size_t>(channel_width(scenario.robot, ch)), 0.0);
   int64_t k = 0;
-  plant.step_latch(scenario, phase, k);
+  plant.step_latch(plant_actions(scenario, phase), k, scenario.dt_s);
   for (;; ++k) {
     wire::StateMsg state;
     state.header = wire::Header{run_id, 0, k, step_time_ns(k, scenario.dt_s), kPlantId};
@@ -115,7 +115,7 @@ int run_in_process(const Scenario& scenario, const std::string& scenario_path, c
     plant.advance_to(step_time_s(k + 1, scenario.dt_s));
     phase = d.next;
     assignment = next;
-    plant.step_latch(scenario, phase, k + 1);
+    plant.step_latch(plant_actions(scenario, phase), k + 1, scenario.dt_s);
     if (!quiet && (k + 1) % 1000 == 0)
       std::cout << "step " << k + 1 << "  t " << step_time_s(k + 1, scenario.dt_s) << " s  phase " << phase << "\r" << std::flush;
   }

@@ -215,6 +215,7 @@ void OrchestratorNode::start() {
   g.header = wire::Header{options_.run_id, 0, -1, 0, kOrchestratorId};
   g.next_phase = next_phase_;
   g.next_assignment = assignment_for(next_phase_, 0);
+  g.next_actions = plant_actions(scenario_, next_phase_);
   attach_roster(g);
   grant_writer_.write(g);
   plant_deadline_s_ = started_s_ + scenario_.runtime.step_timeout_s + 1.0;  // State{0}
@@ -325,6 +326,7 @@ void OrchestratorNode::send_grant() {
   g.sources = sources_for(last_state_.assignment);
   g.next_phase = next_phase_;
   g.next_assignment = assignment_for(next_phase_, k + 1);
+  g.next_actions = plant_actions(scenario_, next_phase_);
   attach_roster(g);
   grant_ = g;
   granted_sources_ = {g.sources};
@@ -889,7 +891,7 @@ void OrchestratorNode::finish(const std::string& reason, const std::string& deta
     }
   steps_.clear();
   log_new_rejections();
-  log_event("end", last_state_step_, {{"end_reason", reason}, {"detail", detail}});
+  log_event("end", last_state_step_, {{"end_reason", reason}, {"detail", detail}, {"unix_time_s", unix_seconds()}});
   publish_status();
   try {
     // A write that failed while the files were closed makes the run `error` after all.

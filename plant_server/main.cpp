@@ -78,7 +78,8 @@ int run_standalone(const ffsr::Scenario& scenario, long steps, const std::string
   }
   // The latch at each step boundary, as the plant server runs it (before State{k}).
   auto latch = [&](long k) {
-    if (static_cast<size_t>(k) < phases.size()) model.step_latch(scenario, phases[static_cast<size_t>(k)], k);
+    if (static_cast<size_t>(k) < phases.size())
+      model.step_latch(ffsr::plant_actions(scenario, phases[static_cast<size_t>(k)]), k, scenario.dt_s);
   };
   latch(0);
   std::vector<double> joints(n), wheels(m);

@@ -25,6 +25,8 @@
 
 #include "plant_model.hpp"
 
+#include "ffsr/protocol.hpp"
+
 #include <Eigen/Dense>
 
 #include <algorithm>
@@ -900,10 +902,9 @@ PlantModel::Accelerations PlantModel::accelerations(const std::vector<double>& j
   return a;
 }
 
-bool PlantModel::step_latch(const Scenario& scenario, const std::string& phase, int64_t step) {
+bool PlantModel::step_latch(const std::vector<std::string>& actions, int64_t step, double dt_s) {
   if (!has_target() || target_attached()) return false;
-  const PhaseSpec* spec = scenario.find_phase(phase);
-  return update_latch(spec && spec->attach_target, step > 0 ? scenario.dt_s : 0.0);
+  return update_latch(has_action(actions, wire::kArmLatch), step > 0 ? dt_s : 0.0);
 }
 
 }  // namespace ffsr

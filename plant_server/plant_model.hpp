@@ -52,9 +52,9 @@ class PlantModel {
   /// disarmed restarts the count. Returns true if the connection was made now.
   bool update_latch(bool armed, double elapsed_s);
   /// The latch at the boundary before State{step}, as the lockstep runtime runs it: armed
-  /// while `phase` has `attach_target`. A function of the phase sequence and the state only,
-  /// so a run stays bit-reproducible. Returns true if the connection was made now.
-  bool step_latch(const Scenario& scenario, const std::string& phase, int64_t step);
+  /// while the step's Grant says kArmLatch (plant_actions). A function of the actions and the
+  /// state only, so a run stays bit-reproducible. Returns true if the connection was made now.
+  bool step_latch(const std::vector<std::string>& actions, int64_t step, double dt_s);
   /// Makes the rigid connection now, at the current instant: the target becomes part of the
   /// last link (the multibody is rebuilt with the two merged into one body at their present
   /// relative pose), and the velocities jump by the perfectly plastic impulse, the

@@ -14,11 +14,11 @@
 namespace ffsr {
 namespace {
 
-/// The rigid connection is made at a step boundary, before State{k} is published, when
-/// phase_k arms the latch (`attach_target`) and the end-effector is inside the latch envelope.
-void apply_phase_flags(const Scenario& scenario, const std::string& phase_name, int64_t step, PlantModel& model) {
-  if (model.step_latch(scenario, phase_name, step))
-    spdlog::info("plant: rigid connection made at step {} (phase {})", step, phase_name);
+/// The rigid connection is made at a step boundary, before State{k} is published, when the
+/// grant for step k arms the latch (kArmLatch) and the end-effector is inside the latch envelope.
+/// The plant knows no phase: the phase name it publishes is the grant's label.
+void apply_actions(const Scenario& scenario, const std::vector<std::string>& actions, int64_t step, PlantModel& model) {
+  if (model.step_latch(actions, step, scenario.dt_s)) spdlog::info("plant: rigid connection made at step {}", step);
 }
 
 }  // namespace
@@ -68,7 +68,7 @@ void PlantNode::on_grants() {
       phase_ = g.next_phase;
       assignment_ = g.next_assignment;
       step_ = 0;
-      apply_phase_flags(scenario_, phase_, step_, model_);
+      apply_actions(scenario_, g.next_actions, step_, model_);
       publish_state();
       continue;
     }
@@ -151,11 +151,12 @@ void PlantNode::try_advance() {
   phase_ = grant_->next_phase;
   assignment_ = grant_->next_assignment;
   applied_revision_ = grant_->revision;
+  const std::vector<std::string> actions = grant_->next_actions;
   grant_.reset();
   ahead_.reset();
   commands_.clear();
   ++step_;  // before publishing: a fast answer must find the plant at the new step
-  apply_phase_flags(scenario_, phase_, step_, model_);
+  apply_actions(scenario_, actions, step_, model_);
   publish_state();
 }
 

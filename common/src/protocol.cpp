@@ -42,6 +42,16 @@ const std::vector<double>* command_values(const wire::CommandMsg& command, const
   return nullptr;
 }
 
+std::vector<std::string> plant_actions(const Scenario& scenario, const std::string& phase) {
+  const PhaseSpec* spec = scenario.find_phase(phase);
+  if (spec && spec->attach_target) return {wire::kArmLatch};
+  return {};
+}
+
+bool has_action(const std::vector<std::string>& actions, const char* action) {
+  return std::find(actions.begin(), actions.end(), action) != actions.end();
+}
+
 wire::Assignment phase_assignment(const PhaseSpec& phase) {
   wire::Assignment a;
   for (const auto& [channel, controller] : phase.assign) {

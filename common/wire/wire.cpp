@@ -275,6 +275,7 @@ template <> struct Traits<GrantMsg> {
     c.stop = m.stop;
     c.roster = c_seq<dds_sequence_ffsr_wire_Pin>(
         sc.pins, m.roster, [](const Pin& p) { return ffsr_wire_Pin{cstr(p.participant_id), cstr(p.participant_guid)}; });
+    c.next_actions = seq_str(sc, m.next_actions);
   }
   static void from(const C& c, GrantMsg& m) {
     m.header = from_c(c.header);
@@ -288,6 +289,7 @@ template <> struct Traits<GrantMsg> {
     m.stop = c.stop;
     for (uint32_t i = 0; i < c.roster._length; ++i)
       m.roster.push_back(Pin{str(c.roster._buffer[i].participant_id), str(c.roster._buffer[i].participant_guid)});
+    m.next_actions = vec(c.next_actions);
   }
 };
 

@@ -109,6 +109,14 @@ def trial(case, n):
         code = proc.returncode
     s = h.read_summary(out)
     ctx = label + ": "
+    # On a loaded machine the recorder's rows reach state.csv late (its worker thread lags),
+    # so the signal may come after the run's end although the file had few rows: then there is
+    # nothing to name, and the trial is void (counted, and made again). The orchestrator's `end`
+    # event has the wall clock of the end.
+    ends = [e for e in h.read_events(out) if e.get("kind") == "end" and "unix_time_s" in e]
+    if ends and ends[-1]["unix_time_s"] < t_signal + 0.05:
+        print("  info: %s: void, the run ended %.3f s before the signal" % (label, t_signal - ends[-1]["unix_time_s"]))
+        return False
     complete = s is not None and all(k in s for k in ("end_reason", "end_detail", "steps", "faults", "state_log_sha256"))
     h.check(complete and s["end_reason"] == expected_end,
             ctx + "summary.json complete, end_reason %s (got %s, exit %d)" % (expected_end, s and s.get("end_reason"), code),
@@ -117,7 +125,7 @@ def trial(case, n):
     h.check(not problems, ctx + "every file holds whole rows", problems)
     if not s:
         outcomes[name].append("no summary")
-        return
+        return True
     names, rows = h.read_state(out) if os.path.exists(os.path.join(out, "state.csv")) else ([], [])
     h.check([int(r["step"]) for r in rows] == list(range(len(rows))) and len(rows) == s["states_recorded"],
             ctx + "state.csv: every step once, %d rows as the summary says" % len(rows))
@@ -125,7 +133,7 @@ def trial(case, n):
     if sig == signal.SIGSTOP and kind == "orchestrator":
         h.check(faults == [], ctx + "no fault of anyone's after the orchestrator's stop", faults)
         outcomes[name].append("%s, %d faults" % (s["end_reason"], len(faults)))
-        return
+        return True
     named = [f["participant"] for f in faults]
     h.check(named == [victim], ctx + "the fault names %s and no one else (%s)" % (victim, named), faults)
     f = faults[0] if faults else {}
@@ -135,13 +143,18 @@ def trial(case, n):
     latencies[name].append(latency)
     outcomes[name].append("%s %s %s %.3f s" % (s["end_reason"], f.get("participant"), f.get("kind"), latency))
     h.check(latency < 1.0, ctx + "named within 1 s of the signal: %.3f s (%s)" % (latency, f.get("kind")))
+    return True
 
 
 t0 = time.time()
+voids = 0
 for case in CASES:
     for n in range(ARGS.trials):
-        trial(case, n)
-print("  info: %d trials in %.0f s" % (ARGS.trials * len(CASES), time.time() - t0))
+        for attempt in range(5):
+            if trial(case, n):
+                break
+            voids += 1
+print("  info: %d trials in %.0f s (%d void, made again)" % (ARGS.trials * len(CASES), time.time() - t0, voids))
 for case in CASES:
     name = case[0]
     lat = sorted(latencies[name])

@@ -53,6 +53,11 @@ const std::vector<double>* command_values(const wire::CommandMsg& command, const
 
 /// The assignment of a phase: one entry per known channel, sorted by channel.
 wire::Assignment phase_assignment(const PhaseSpec& phase);
+/// What the plant does at the boundary of a step of `phase` (a Grant's next_actions): the
+/// orchestrator owns the phases, the plant acts on these only. {kArmLatch} while the phase has
+/// `attach_target`.
+std::vector<std::string> plant_actions(const Scenario& scenario, const std::string& phase);
+bool has_action(const std::vector<std::string>& actions, const char* action);
 
 /// Every controller id the assignment asks to answer (active ones, then shadows), no repeats,
 /// pseudo-controllers excluded.

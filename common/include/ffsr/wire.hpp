@@ -77,7 +77,12 @@ struct GrantMsg {
   Assignment next_assignment;
   bool stop = false;
   std::vector<Pin> roster;  // the orchestrator's pins, when they changed (the start grant has them all)
+  /// What the plant does at step k+1's boundary (the orchestrator owns the phases; the plant
+  /// knows no phase): kArmLatch.
+  std::vector<std::string> next_actions;
 };
+/// A Grant action: make the rigid connection to the target if the latch envelope holds.
+inline constexpr const char* kArmLatch = "arm_latch";
 
 struct AnnouncementMsg {
   std::string participant_id;
