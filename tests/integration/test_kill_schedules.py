@@ -82,13 +82,13 @@ def orchestrator_pid(rid):
     raise AssertionError("no orchestrator of run %s" % rid)
 
 
-def trial(case, n):
+def trial(case, n, attempt=0):
     name, kind, sig, path, policy, expected_end = case
     victim = rng.choice(["attitude_pd", "joint_pd"]) if kind == "controller" else kind
     at_row = rng.randint(20, 600)
     stop_s = rng.uniform(2.0, 5.0) if kind == "orchestrator" else rng.uniform(1.2, 2.0)
     label = "%s #%d (%s at row %d%s)" % (name, n, victim, at_row, ", stopped %.1f s" % stop_s if sig == signal.SIGSTOP else "")
-    out = os.path.join(d, "%s_%d" % (name.replace(" ", "_").replace(":", ""), n))
+    out = os.path.join(d, "%s_%d%s" % (name.replace(" ", "_").replace(":", ""), n, "_again%d" % attempt if attempt else ""))
     by_hand = name.startswith("by hand")
     if by_hand:
         procs, rid = start_by_hand(path, out)
@@ -113,8 +113,10 @@ def trial(case, n):
     # so the signal may come after the run's end although the file had few rows: then there is
     # nothing to name, and the trial is void (counted, and made again). The orchestrator's `end`
     # event has the wall clock of the end.
+    # (A run that ended with no fault within 50 ms after it is void too: its last step was done.)
     ends = [e for e in h.read_events(out) if e.get("kind") == "end" and "unix_time_s" in e]
-    if ends and ends[-1]["unix_time_s"] < t_signal + 0.05:
+    ended = ends[-1]["unix_time_s"] if ends else float("inf")
+    if ended < t_signal or (ended < t_signal + 0.05 and s and not s["faults"]):
         print("  info: %s: void, the run ended %.3f s before the signal" % (label, t_signal - ends[-1]["unix_time_s"]))
         return False
     complete = s is not None and all(k in s for k in ("end_reason", "end_detail", "steps", "faults", "state_log_sha256"))
@@ -151,7 +153,7 @@ voids = 0
 for case in CASES:
     for n in range(ARGS.trials):
         for attempt in range(5):
-            if trial(case, n):
+            if trial(case, n, attempt):
                 break
             voids += 1
 print("  info: %d trials in %.0f s (%d void, made again)" % (ARGS.trials * len(CASES), time.time() - t0, voids))
