@@ -48,13 +48,15 @@ bash scripts/check_tools.sh "$([ "$tests" = 1 ] && echo test || echo run)"
 
 if [ "$tests" = 1 ]; then
   # The reference MCAP reader (@mcap/core, npm) that tests/integration/test_mcap.py checks
-  # run.mcap with. Nothing else needs it: a failure here only fails that test, loudly.
-  MCAP_JS=.tools/mcap/node_modules/@mcap/core
-  if [ ! -d "$MCAP_JS" ]; then
-    step "@mcap/core from npm (for test_mcap)"
+  # run.mcap with, and the zstd decompressor Foxglove gives it for the chunks. Nothing else
+  # needs them: a failure here only fails that test, loudly.
+  MCAP_JS=.tools/mcap/node_modules
+  if [ ! -d "$MCAP_JS/@mcap/core" ] || [ ! -d "$MCAP_JS/@foxglove/wasm-zstd" ]; then
+    step "@mcap/core and @foxglove/wasm-zstd from npm (for test_mcap)"
     mkdir -p .tools/mcap
-    (cd .tools/mcap && timeout 300 npm install --no-audit --no-fund --loglevel=error @mcap/core@2.2.2 >/dev/null) ||
-      echo "setup: warning: could not install @mcap/core from npm; test_mcap will fail"
+    (cd .tools/mcap && timeout 300 npm install --no-audit --no-fund --loglevel=error @mcap/core@2.2.2 \
+      @foxglove/wasm-zstd@1.0.1 >/dev/null) ||
+      echo "setup: warning: could not install @mcap/core or @foxglove/wasm-zstd from npm; test_mcap will fail"
   fi
 fi
 

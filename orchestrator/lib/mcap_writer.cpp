@@ -1,5 +1,9 @@
 #include "ffsr/mcap_writer.hpp"
 
+#include <zstd.h>
+
+#include <algorithm>
+#include <array>
 #include <stdexcept>
 
 namespace ffsr {
@@ -7,7 +11,11 @@ namespace {
 
 // MCAP record opcodes (spec, format version 0).
 constexpr uint8_t kHeader = 0x01, kFooter = 0x02, kSchema = 0x03, kChannel = 0x04, kMessage = 0x05,
-                  kStatistics = 0x0B, kSummaryOffset = 0x0E, kDataEnd = 0x0F;
+                  kChunk = 0x06, kMessageIndex = 0x07, kChunkIndex = 0x08, kStatistics = 0x0B,
+                  kSummaryOffset = 0x0E, kDataEnd = 0x0F;
+constexpr const char* kCompression = "zstd";
+// zstd's default level: JSON rows shrink about tenfold at a few ms of the recorder thread per chunk.
+constexpr int kZstdLevel = 3;
 constexpr char kMagic[8] = {'\x89', 'M', 'C', 'A', 'P', '0', '\r', '\n'};
 
 // Little-endian fields.
@@ -23,28 +31,102 @@ void str(std::string& out, const std::string& s) {  // String and Bytes: uint32 
   out += s;
 }
 
+std::string framed(uint8_t opcode, const std::string& body) {
+  std::string r;
+  r.reserve(9 + body.size());
+  u8(r, opcode);
+  u64(r, body.size());
+  return r += body;
+}
+
+// CRC-32 (ISO-HDLC, as zlib and the spec have it), continued from `crc`.
+uint32_t crc32(uint32_t crc, const std::string& bytes) {
+  static const std::array<uint32_t, 256> table = [] {
+    std::array<uint32_t, 256> t{};
+    for (uint32_t i = 0; i < 256; ++i) {
+      uint32_t c = i;
+      for (int k = 0; k < 8; ++k) c = (c & 1) ? 0xEDB88320u ^ (c >> 1) : c >> 1;
+      t[i] = c;
+    }
+    return t;
+  }();
+  crc = ~crc;
+  for (const unsigned char b : bytes) crc = table[(crc ^ b) & 0xff] ^ (crc >> 8);
+  return ~crc;
+}
+
 }  // namespace
 
 McapWriter::McapWriter(const std::string& path, const std::string& profile, const std::string& library) : file_(path) {
   if (file_.failed()) throw std::runtime_error(file_.error());
-  file_.append(std::string_view(kMagic, sizeof kMagic));
-  offset_ = sizeof kMagic;
+  zstd_ = ZSTD_createCCtx();
+  if (!zstd_) throw std::runtime_error("cannot start zstd for " + path);
+  emit(std::string(kMagic, sizeof kMagic));
   std::string body;
   str(body, profile);
   str(body, library);
   record(kHeader, body);
 }
 
-McapWriter::~McapWriter() { close(); }
+McapWriter::~McapWriter() {
+  close();
+  ZSTD_freeCCtx(zstd_);
+}
 
-void McapWriter::record(uint8_t opcode, const std::string& body) {
-  std::string r;
-  r.reserve(9 + body.size());
-  u8(r, opcode);
-  u64(r, body.size());
-  r += body;
-  file_.append(r);  // one row: a reader never finds half a record
-  offset_ += r.size();
+void McapWriter::emit(const std::string& row) {
+  file_.append(row);  // one row: a reader never finds half a record
+  offset_ += row.size();
+  crc_ = crc32(crc_, row);
+}
+
+void McapWriter::record(uint8_t opcode, const std::string& body) { emit(framed(opcode, body)); }
+
+// The chunk, then its message indexes, in one row: a file cut at a row boundary never has a
+// chunk without them.
+void McapWriter::write_chunk() {
+  if (chunk_.records.empty()) return;
+  const std::string& raw = chunk_.records;
+  std::string packed(ZSTD_compressBound(raw.size()), '\0');
+  const size_t n = ZSTD_compressCCtx(zstd_, packed.data(), packed.size(), raw.data(), raw.size(), kZstdLevel);
+  std::string compression = kCompression;
+  if (ZSTD_isError(n)) {
+    packed = raw;  // never seen (the bound is always enough), and still a valid chunk
+    compression.clear();
+  } else {
+    packed.resize(n);
+  }
+  std::string body;
+  u64(body, chunk_.start_time);
+  u64(body, chunk_.end_time);
+  u64(body, raw.size());
+  u32(body, crc32(0, raw));
+  str(body, compression);
+  u64(body, packed.size());  // records: Bytes with a uint64 length, unlike elsewhere
+  body += packed;
+  std::string row = framed(kChunk, body);
+  const uint64_t chunk_length = row.size();
+  std::string index_offsets;
+  for (const auto& [id, entries] : chunk_.index) {
+    u16(index_offsets, id);
+    u64(index_offsets, offset_ + row.size());
+    std::string b;
+    u16(b, id);
+    str(b, entries);  // Array<Tuple<Timestamp, uint64>>: uint32 byte length, then the pairs
+    row += framed(kMessageIndex, b);
+  }
+  std::string ci;
+  u64(ci, chunk_.start_time);
+  u64(ci, chunk_.end_time);
+  u64(ci, offset_);
+  u64(ci, chunk_length);
+  str(ci, index_offsets);  // Map<uint16, uint64>
+  u64(ci, row.size() - chunk_length);
+  str(ci, compression);
+  u64(ci, packed.size());
+  u64(ci, raw.size());
+  chunk_indexes_.push_back(ci);
+  emit(row);
+  chunk_ = OpenChunk{};
 }
 
 std::string McapWriter::schema_body(const Schema& s) const {
@@ -94,24 +176,41 @@ void McapWriter::message(uint16_t channel_id, uint64_t log_time_ns, uint64_t pub
   u64(b, log_time_ns);
   u64(b, publish_time_ns);
   b += data;  // the rest of the record
-  record(kMessage, b);
+  if (chunk_.records.empty()) {
+    chunk_.opened = std::chrono::steady_clock::now();
+    chunk_.start_time = chunk_.end_time = log_time_ns;
+  }
+  std::string& index = chunk_.index[channel_id];
+  u64(index, log_time_ns);
+  u64(index, chunk_.records.size());
+  chunk_.records += framed(kMessage, b);
+  chunk_.start_time = std::min(chunk_.start_time, log_time_ns);
+  chunk_.end_time = std::max(chunk_.end_time, log_time_ns);
   if (message_count_ == 0 || log_time_ns < first_time_) first_time_ = log_time_ns;
   if (log_time_ns > last_time_) last_time_ = log_time_ns;
   ++message_count_;
+  if (chunk_.records.size() >= kChunkBytes) write_chunk();
 }
 
-void McapWriter::flush() { file_.flush(); }
+void McapWriter::flush() {
+  if (!closed_ && !chunk_.records.empty() &&
+      std::chrono::steady_clock::now() - chunk_.opened >= std::chrono::duration<double>(kChunkSeconds))
+    write_chunk();
+  file_.flush();
+}
 
 void McapWriter::close() {
   if (closed_) return;
   closed_ = true;
+  write_chunk();
   std::string end;
-  u32(end, 0);  // data section CRC: not computed
+  u32(end, crc_);  // of every byte before this record
   record(kDataEnd, end);
 
-  // Summary: a copy of every schema and channel, then the statistics; each group indexed by a
-  // Summary Offset record.
+  // Summary: a copy of every schema and channel, the chunk indexes, then the statistics; each
+  // group indexed by a Summary Offset record.
   const uint64_t summary_start = offset_;
+  crc_ = 0;
   struct Group {
     uint8_t opcode;
     uint64_t start, length;
@@ -124,13 +223,16 @@ void McapWriter::close() {
   for (const auto& c : channels_) record(kChannel, channel_body(c));
   if (!channels_.empty()) groups.push_back({kChannel, start, offset_ - start});
   start = offset_;
+  for (const auto& ci : chunk_indexes_) record(kChunkIndex, ci);
+  if (!chunk_indexes_.empty()) groups.push_back({kChunkIndex, start, offset_ - start});
+  start = offset_;
   std::string st, counts;
   u64(st, message_count_);
   u16(st, static_cast<uint16_t>(schemas_.size()));
   u32(st, static_cast<uint32_t>(channels_.size()));
   u32(st, 0);  // attachments
   u32(st, 0);  // metadata
-  u32(st, 0);  // chunks
+  u32(st, static_cast<uint32_t>(chunk_indexes_.size()));
   u64(st, first_time_);
   u64(st, last_time_);
   for (const auto& [id, n] : channel_count_) {
@@ -152,9 +254,11 @@ void McapWriter::close() {
   std::string footer;
   u64(footer, summary_start);
   u64(footer, offsets_start);
-  u32(footer, 0);  // summary CRC: not computed
+  // The summary CRC runs from the summary's start through the footer's fields before it.
+  const std::string head = framed(kFooter, footer + std::string(4, '\0'));
+  u32(footer, crc32(crc_, head.substr(0, head.size() - 4)));
   record(kFooter, footer);
-  file_.append(std::string_view(kMagic, sizeof kMagic));
+  emit(std::string(kMagic, sizeof kMagic));
   file_.close();
 }
 

@@ -1,10 +1,12 @@
 """run.mcap, the run's log in the MCAP robotics format, read back by the reference MCAP
-library (@mcap/core, as Foxglove uses it; installed by scripts/setup.sh --tests into .tools/): the
-file is well formed and indexed, and it holds exactly what the CSV files hold. A run whose
-orchestrator is killed keeps a readable log up to the cut."""
+library (@mcap/core, as Foxglove uses it, with Foxglove's zstd decompressor; installed by
+scripts/setup.sh --tests into .tools/): the file is well formed, chunked and indexed, the indexed
+reader (Foxglove's seek) reads every message through the chunk and message indexes, and it holds
+exactly what the CSV files hold, for pd_reach and for the default mission. A run whose
+orchestrator is killed keeps a readable log up to the last chunk written."""
+import glob
 import json
 import os
-import signal
 import subprocess
 import time
 
@@ -13,13 +15,15 @@ import harness as h
 d = h.scratch("mcap")
 NODE_PATH = os.path.join(h.ROOT, ".tools", "mcap", "node_modules")
 CHECK = os.path.join(h.ROOT, "tests", "tools", "mcap_check.mjs")
-h.check(os.path.isdir(os.path.join(NODE_PATH, "@mcap", "core")),
-        "the reference MCAP reader is installed (.tools/mcap, by scripts/setup.sh --tests)")
+CHUNK_BYTES = 1 << 20  # McapWriter::kChunkBytes
+h.check(all(os.path.isdir(os.path.join(NODE_PATH, m)) for m in ("@mcap/core", "@foxglove/wasm-zstd")),
+        "the reference MCAP reader and its zstd decompressor are installed (.tools/mcap, by scripts/setup.sh --tests)")
 
 
-def read_mcap(path):
-    p = subprocess.run(["node", CHECK, path], env=dict(os.environ, NODE_PATH=NODE_PATH), stdout=subprocess.PIPE,
-                       stderr=subprocess.STDOUT, text=True, timeout=120)
+def read_mcap(path, seek_ns=None):
+    p = subprocess.run(["node", CHECK, path] + ([str(seek_ns)] if seek_ns is not None else []),
+                       env=dict(os.environ, NODE_PATH=NODE_PATH), stdout=subprocess.PIPE,
+                       stderr=subprocess.STDOUT, text=True, timeout=600)
     try:
         return json.loads(p.stdout.strip().splitlines()[-1])
     except (ValueError, IndexError):
@@ -27,35 +31,64 @@ def read_mcap(path):
         h.done()
 
 
-scenario = os.path.join(h.ROOT, "configs", "pd_reach.json")
-out = os.path.join(d, "run")
-code, s, text = h.run(scenario, out, tag="mcap")
-h.check(code == 0 and s and s["end_reason"] == "completed", "pd_reach completes", text)
-m = read_mcap(os.path.join(out, "run.mcap"))
-names, rows = h.read_state(out)
-with open(os.path.join(out, "commands.csv")) as f:
-    n_commands = sum(1 for _ in f) - 1
-with open(os.path.join(out, "events.jsonl")) as f:
-    n_events = sum(1 for _ in f)
-topics = {c["topic"] for c in m["summary"]["channels"]}
-h.check(m["footer"] and m["done"] and m["summary"] and m["summary"]["statistics"],
-        "the indexed reader finds the footer, summary and statistics; the streaming reader reads %d records to the end"
-        % m["records"])
-h.check({"/ffsr/state", "/ffsr/commands", "/ffsr/events", "/ffsr/diagnostics/attitude_pd",
-         "/ffsr/diagnostics/joint_pd"} <= topics and all(x["valid_json"] for x in m["summary"]["schemas"]),
-        "channels for state, commands, events and each controller's diagnostics, each with a JSON schema (%s)" % sorted(topics))
-c = m["counts"]
-h.check(c.get("/ffsr/state") == len(rows) and c.get("/ffsr/commands") == n_commands and c.get("/ffsr/events") == n_events,
-        "as many messages as CSV rows: state %s/%d, commands %s/%d, events %s/%d"
-        % (c.get("/ffsr/state"), len(rows), c.get("/ffsr/commands"), n_commands, c.get("/ffsr/events"), n_events))
-h.check(m["summary"]["statistics"]["messages"] == sum(c.values()) and m["sequence_ok"] and m["bad_json"] == 0,
-        "statistics count every message; sequence numbers run 0, 1, 2, ... per channel; every message is JSON")
-first, last = m["first"]["/ffsr/state"], m["last"]["/ffsr/state"]
-same = all(last[n] == rows[-1][n] for n in names if n != "phase") and last["phase"] == rows[-1]["phase"]
-h.check(same and first["step"] == 0 and last["log_time_ns"] == round(rows[-1]["t"] * 1e9),
-        "the last state message equals the last state.csv row in every column, logged at its simulated time")
+def lines(path):
+    with open(path) as f:
+        return sum(1 for _ in f)
 
-# The orchestrator killed mid-run: the log has no footer, but every record written is readable.
+
+def check_recording(name, scenario):
+    """Runs `scenario` and checks its run.mcap against its CSV files; returns the file's size."""
+    out = os.path.join(d, name)
+    code, s, text = h.run(scenario, out, tag="mcap", timeout=900)
+    h.check(code == 0 and s and s["end_reason"] == "completed", "%s completes" % name, text)
+    names, rows = h.read_state(out)
+    seek_ns = round(rows[len(rows) // 2]["t"] * 1e9)  # half way: what a reader seeking there must read
+    path = os.path.join(out, "run.mcap")
+    m = read_mcap(path, seek_ns)
+    expected = {"/ffsr/state": len(rows), "/ffsr/commands": lines(os.path.join(out, "commands.csv")) - 1,
+                "/ffsr/events": lines(os.path.join(out, "events.jsonl"))}
+    for f in glob.glob(os.path.join(out, "diagnostics_*.csv")):
+        expected["/ffsr/diagnostics/" + os.path.basename(f)[len("diagnostics_"):-len(".csv")]] = lines(f) - 1
+    h.check(m["footer"] and m["done"] and m["summary"] and m["summary"]["statistics"] and not m["indexed_error"],
+            "%s: the indexed reader finds the footer, summary and statistics (%s); the streaming reader reads %d "
+            "records to the end" % (name, m["indexed_error"], m["records"]))
+    summary = m["summary"]
+    topics = {c["topic"] for c in summary["channels"]}
+    h.check(set(expected) <= topics and all(x["valid_json"] for x in summary["schemas"]),
+            "%s: channels for state, commands, events and each controller's diagnostics, each with a JSON schema (%s)"
+            % (name, sorted(topics)))
+    chunks, st = summary["chunks"], summary["statistics"]
+    biggest = max((c["uncompressed"] for c in chunks), default=0)
+    h.check(chunks and all(c["compression"] == "zstd" for c in chunks) and st["chunks"] == len(chunks)
+            and biggest < CHUNK_BYTES + 64 * 1024,
+            "%s: %d zstd chunks indexed, as many as the statistics count, none over %d KiB uncompressed (largest %d)"
+            % (name, len(chunks), CHUNK_BYTES // 1024, biggest))
+    c, ci = m["counts"], (m["read_indexed"] or {}).get("counts", {})
+    h.check(c == expected and ci == expected and st["counts"] == expected and st["messages"] == sum(expected.values()),
+            "%s: the indexed reader (readMessages), the streaming reader and the statistics each count as many "
+            "messages per channel as the CSV rows (%s)" % (name, expected), {"stream": c, "indexed": ci, "statistics": st})
+    h.check(m["read_indexed"]["ordered"] and m["sequence_ok"] and m["bad_json"] == 0,
+            "%s: the indexed reader gives them in log time order; sequence numbers run 0, 1, 2, ... per channel; "
+            "every message is JSON" % name)
+    later = sum(1 for r in rows if round(r["t"] * 1e9) >= seek_ns)
+    seek = (m["read_seek"] or {}).get("counts", {}).get("/ffsr/state")
+    h.check(seek == later, "%s: read from %.2f s on, as a seek does, the indexed reader gives the %d state rows from "
+            "there (%s)" % (name, seek_ns / 1e9, later, seek))
+    first, last = m["first"]["/ffsr/state"], m["last"]["/ffsr/state"]
+    same = all(last[n] == rows[-1][n] for n in names if n != "phase") and last["phase"] == rows[-1]["phase"]
+    h.check(same and first["step"] == 0 and last["log_time_ns"] == round(rows[-1]["t"] * 1e9),
+            "%s: the last state message equals the last state.csv row in every column, logged at its simulated time"
+            % name)
+    size = os.path.getsize(path)
+    print("%s: run.mcap %d bytes (%.1f MB), %d chunks, %d messages" % (name, size, size / 1e6, len(chunks), st["messages"]))
+    return size
+
+
+scenario = os.path.join(h.ROOT, "configs", "pd_reach.json")
+check_recording("pd_reach", scenario)
+check_recording("default", os.path.join(h.ROOT, "configs", "default.json"))
+
+# The orchestrator killed mid-run: the log has no footer, but every chunk written is readable.
 with open(scenario) as f:
     long_run = json.load(f)
 long_run["phases"][1]["exits"][0]["after_s"] = 100  # hold for long enough to be killed in
@@ -63,7 +96,7 @@ long_run["max_time_s"] = 200
 out = os.path.join(d, "killed")
 p, rid = h.start_run(h.write_scenario(d, "long", long_run), out, tag="mcapkill")
 h.wait_rows(out, 2000)
-time.sleep(0.3)  # past a periodic flush
+time.sleep(1.5)  # past a chunk's second (McapWriter::kChunkSeconds) and the flush after it
 orch = subprocess.run(["pgrep", "-f", "--", "ffsr-orchestrator .*--run-id " + rid], stdout=subprocess.PIPE, text=True).stdout.split()
 h.kill_quietly(int(orch[0]))
 p.communicate(timeout=60)
