@@ -39,21 +39,34 @@ std::string framed(uint8_t opcode, const std::string& body) {
   return r += body;
 }
 
-// CRC-32 (ISO-HDLC, as zlib and the spec have it), continued from `crc`.
-uint32_t crc32(uint32_t crc, const std::string& bytes) {
-  static const std::array<uint32_t, 256> table = [] {
-    std::array<uint32_t, 256> t{};
+// CRC-32 (ISO-HDLC, as zlib and the spec have it), continued from `crc`; eight bytes a step
+// (slicing-by-8), as it runs over every message's bytes on the recorder thread.
+uint32_t crc32(uint32_t crc, const char* data, size_t size) {
+  static const auto t = [] {
+    std::array<std::array<uint32_t, 256>, 8> t{};
     for (uint32_t i = 0; i < 256; ++i) {
       uint32_t c = i;
       for (int k = 0; k < 8; ++k) c = (c & 1) ? 0xEDB88320u ^ (c >> 1) : c >> 1;
-      t[i] = c;
+      t[0][i] = c;
     }
+    for (uint32_t i = 0; i < 256; ++i)
+      for (int s = 1; s < 8; ++s) t[s][i] = (t[s - 1][i] >> 8) ^ t[0][t[s - 1][i] & 0xff];
     return t;
   }();
+  const auto* p = reinterpret_cast<const unsigned char*>(data);
+  auto word = [&](int at) {
+    return uint32_t{p[at]} | uint32_t{p[at + 1]} << 8 | uint32_t{p[at + 2]} << 16 | uint32_t{p[at + 3]} << 24;
+  };
   crc = ~crc;
-  for (const unsigned char b : bytes) crc = table[(crc ^ b) & 0xff] ^ (crc >> 8);
+  for (; size >= 8; p += 8, size -= 8) {
+    const uint32_t lo = crc ^ word(0), hi = word(4);
+    crc = t[7][lo & 0xff] ^ t[6][(lo >> 8) & 0xff] ^ t[5][(lo >> 16) & 0xff] ^ t[4][lo >> 24] ^ t[3][hi & 0xff] ^
+          t[2][(hi >> 8) & 0xff] ^ t[1][(hi >> 16) & 0xff] ^ t[0][hi >> 24];
+  }
+  for (; size > 0; ++p, --size) crc = t[0][(crc ^ *p) & 0xff] ^ (crc >> 8);
   return ~crc;
 }
+uint32_t crc32(uint32_t crc, const std::string& bytes) { return crc32(crc, bytes.data(), bytes.size()); }
 
 }  // namespace
 
@@ -86,14 +99,14 @@ void McapWriter::record(uint8_t opcode, const std::string& body) { emit(framed(o
 void McapWriter::write_chunk() {
   if (chunk_.records.empty()) return;
   const std::string& raw = chunk_.records;
-  std::string packed(ZSTD_compressBound(raw.size()), '\0');
-  const size_t n = ZSTD_compressCCtx(zstd_, packed.data(), packed.size(), raw.data(), raw.size(), kZstdLevel);
+  packed_.resize(std::max(packed_.size(), ZSTD_compressBound(raw.size())));  // kept: no page faults per chunk
+  size_t n = ZSTD_compressCCtx(zstd_, packed_.data(), packed_.size(), raw.data(), raw.size(), kZstdLevel);
   std::string compression = kCompression;
-  if (ZSTD_isError(n)) {
-    packed = raw;  // never seen (the bound is always enough), and still a valid chunk
+  const char* records = packed_.data();
+  if (ZSTD_isError(n)) {  // never seen (the bound is always enough), and still a valid chunk
+    records = raw.data();
+    n = raw.size();
     compression.clear();
-  } else {
-    packed.resize(n);
   }
   std::string body;
   u64(body, chunk_.start_time);
@@ -101,8 +114,8 @@ void McapWriter::write_chunk() {
   u64(body, raw.size());
   u32(body, crc32(0, raw));
   str(body, compression);
-  u64(body, packed.size());  // records: Bytes with a uint64 length, unlike elsewhere
-  body += packed;
+  u64(body, n);  // records: Bytes with a uint64 length, unlike elsewhere
+  body.append(records, n);
   std::string row = framed(kChunk, body);
   const uint64_t chunk_length = row.size();
   std::string index_offsets;
@@ -122,11 +135,12 @@ void McapWriter::write_chunk() {
   str(ci, index_offsets);  // Map<uint16, uint64>
   u64(ci, row.size() - chunk_length);
   str(ci, compression);
-  u64(ci, packed.size());
+  u64(ci, n);
   u64(ci, raw.size());
   chunk_indexes_.push_back(ci);
   emit(row);
-  chunk_ = OpenChunk{};
+  chunk_.records.clear();  // its capacity stays
+  chunk_.index.clear();
 }
 
 std::string McapWriter::schema_body(const Schema& s) const {

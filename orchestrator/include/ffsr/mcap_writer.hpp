@@ -84,6 +84,7 @@ class McapWriter {
   uint32_t crc_ = 0;  // of the bytes emitted since the last reset (data section, then summary)
   ZSTD_CCtx_s* zstd_ = nullptr;
   OpenChunk chunk_;
+  std::string packed_;  // the compressed chunk
   std::vector<std::string> chunk_indexes_;  // Chunk Index bodies, for the summary
   std::vector<Schema> schemas_;
   std::vector<Channel> channels_;
