@@ -1,15 +1,24 @@
 // How results files reach the disk: whole rows only, also when a write fails part-way (here
 // made to fail by a file size limit, RLIMIT_FSIZE, as a full disk would), and whole files
-// replaced atomically.
+// replaced atomically. And run.mcap's layout, read back byte by byte as the spec
+// (https://mcap.dev/spec) lays it out: the messages in zstd chunks of bounded size, each followed
+// by its message indexes, and a summary whose chunk indexes and statistics point at them
+// (test_mcap.py reads whole runs with the reference reader; this pins the offsets it relies on).
 #include <gtest/gtest.h>
 
 #include <sys/resource.h>
 #include <unistd.h>
+#include <zstd.h>
 
+#include <chrono>
 #include <csignal>
 #include <fstream>
+#include <map>
 #include <sstream>
+#include <thread>
+#include <vector>
 
+#include "ffsr/mcap_writer.hpp"
 #include "ffsr/results_io.hpp"
 
 namespace ffsr {
@@ -132,6 +141,145 @@ TEST(ResultsIo, CutToWholeMcapRecordsDropsAnInterruptedRecordOnly) {
   EXPECT_EQ(contents(path), whole);
   std::remove(path.c_str());
   EXPECT_EQ(cut_to_whole_mcap_records(path), 0u);
+}
+
+// run.mcap read back: a little-endian field of `b`.
+uint64_t le(const std::string& b, size_t at, int bytes) {
+  uint64_t v = 0;
+  for (int i = bytes - 1; i >= 0; --i) v = (v << 8) | static_cast<unsigned char>(b.at(at + i));
+  return v;
+}
+
+struct Record {
+  uint8_t opcode;
+  uint64_t offset;  // of its opcode byte
+  std::string body;
+};
+
+// The records of `bytes` from `at` to its end (or to the closing magic).
+std::vector<Record> records(const std::string& bytes, size_t at, size_t end) {
+  std::vector<Record> out;
+  while (at + 9 <= end) {
+    const uint64_t length = le(bytes, at + 1, 8);
+    out.push_back({static_cast<uint8_t>(bytes[at]), at, bytes.substr(at + 9, length)});
+    at += 9 + length;
+  }
+  return out;
+}
+
+struct Chunk {
+  uint64_t start_time, end_time, uncompressed_size;
+  std::string compression, records;  // records decompressed
+};
+
+Chunk read_chunk(const std::string& body) {
+  Chunk c{le(body, 0, 8), le(body, 8, 8), le(body, 16, 8), "", ""};
+  const uint64_t name = le(body, 28, 4);
+  c.compression = body.substr(32, name);
+  const uint64_t packed = le(body, 32 + name, 8);
+  c.records.resize(c.uncompressed_size);
+  const size_t n = ZSTD_decompress(c.records.data(), c.records.size(), body.data() + 40 + name, packed);
+  EXPECT_FALSE(ZSTD_isError(n));
+  EXPECT_EQ(n, c.uncompressed_size);
+  return c;
+}
+
+TEST(McapWriter, ChunksFollowedByTheirMessageIndexesAndIndexedInTheSummary) {
+  const std::string path = scratch_file("layout.mcap");
+  {
+    McapWriter w(path, "", "test");
+    const uint16_t schema = w.add_schema("s", "jsonschema", "{}");
+    const uint16_t a = w.add_channel(schema, "/a", "json"), b = w.add_channel(schema, "/b", "json");
+    for (uint64_t i = 0; i < 10; ++i) w.message(i % 3 ? a : b, 1000 + i, 1000 + i, "{\"i\":" + std::to_string(i) + "}");
+    w.close();
+  }
+  const std::string f = contents(path), magic = "\x89MCAP0\r\n";
+  ASSERT_GT(f.size(), 2 * magic.size());
+  EXPECT_EQ(f.substr(0, 8), magic);
+  EXPECT_EQ(f.substr(f.size() - 8), magic);
+  const auto all = records(f, 8, f.size() - 8);
+  std::vector<int> opcodes;
+  for (const auto& r : all) opcodes.push_back(r.opcode);
+  // Header, schema, 2 channels, the chunk and its 2 message indexes, DataEnd; the summary (schema,
+  // channels, chunk index, statistics), 4 summary offsets, footer.
+  EXPECT_EQ(opcodes, (std::vector<int>{0x01, 0x03, 0x04, 0x04, 0x06, 0x07, 0x07, 0x0F, 0x03, 0x04, 0x04, 0x08, 0x0B,
+                                       0x0E, 0x0E, 0x0E, 0x0E, 0x02}));
+  std::map<uint64_t, const Record*> at;
+  for (const auto& r : all) at[r.offset] = &r;
+
+  const Record& chunk_record = all[4];
+  const Chunk chunk = read_chunk(chunk_record.body);
+  EXPECT_EQ(chunk.compression, "zstd");
+  EXPECT_EQ(chunk.start_time, 1000u);
+  EXPECT_EQ(chunk.end_time, 1009u);
+  const auto messages = records(chunk.records, 0, chunk.records.size());
+  ASSERT_EQ(messages.size(), 10u);
+  for (const auto& m : messages) EXPECT_EQ(m.opcode, 0x05);
+
+  // Chunk index: times, the chunk's offset and framed length, each channel's message index.
+  const std::string& ci = all[11].body;
+  EXPECT_EQ(le(ci, 0, 8), 1000u);
+  EXPECT_EQ(le(ci, 8, 8), 1009u);
+  EXPECT_EQ(le(ci, 16, 8), chunk_record.offset);
+  EXPECT_EQ(le(ci, 24, 8), 9 + chunk_record.body.size());
+  const uint64_t map_bytes = le(ci, 32, 4);
+  ASSERT_EQ(map_bytes, 2 * 10u);
+  size_t indexed = 0;
+  for (size_t e = 36; e < 36 + map_bytes; e += 10) {
+    const uint16_t channel = static_cast<uint16_t>(le(ci, e, 2));
+    const Record* index = at.count(le(ci, e + 2, 8)) ? at[le(ci, e + 2, 8)] : nullptr;
+    ASSERT_TRUE(index && index->opcode == 0x07);
+    EXPECT_EQ(le(index->body, 0, 2), channel);
+    // Each entry: a log time and the offset of that message in the decompressed records.
+    const uint64_t entries = le(index->body, 2, 4);
+    for (size_t k = 6; k < 6 + entries; k += 16) {
+      const uint64_t offset = le(index->body, k + 8, 8);
+      ASSERT_LT(offset, chunk.records.size());
+      EXPECT_EQ(chunk.records[offset], 0x05);
+      EXPECT_EQ(le(chunk.records, offset + 9, 2), channel);
+      EXPECT_EQ(le(chunk.records, offset + 9 + 2 + 4, 8), le(index->body, k, 8));
+      ++indexed;
+    }
+  }
+  EXPECT_EQ(indexed, 10u);
+  EXPECT_EQ(le(ci, 36 + map_bytes, 8), all[7].offset - all[5].offset);  // the message indexes' length
+  EXPECT_EQ(le(ci, 36 + map_bytes + 8 + 4 + 4 + 8, 8), chunk.uncompressed_size);
+
+  const std::string& stats = all[12].body;
+  EXPECT_EQ(le(stats, 0, 8), 10u);      // messages
+  EXPECT_EQ(le(stats, 8 + 2 + 4 + 4 + 4, 4), 1u);  // chunks
+  const std::string& footer = all.back().body;
+  EXPECT_EQ(le(footer, 0, 8), all[8].offset);   // the summary's start
+  EXPECT_EQ(le(footer, 8, 8), all[13].offset);  // the summary offsets' start
+}
+
+TEST(McapWriter, ChunksAreBoundedInSizeAndWrittenWithinASecond) {
+  const std::string path = scratch_file("bounded.mcap");
+  McapWriter w(path, "", "test");
+  const uint16_t a = w.add_channel(w.add_schema("s", "jsonschema", "{}"), "/a", "json");
+  const std::string payload(1000, 'x');
+  const uint64_t n = 2 * McapWriter::kChunkBytes / payload.size() + 100;  // a bit over two chunks' worth
+  for (uint64_t i = 0; i < n; ++i) w.message(a, i, i, payload);
+  w.flush();
+  auto chunks = [&] {
+    const std::string f = contents(path);
+    std::vector<Chunk> out;
+    for (const auto& r : records(f, 8, f.size()))
+      if (r.opcode == 0x06) out.push_back(read_chunk(r.body));
+    return out;
+  };
+  auto written = chunks();
+  ASSERT_EQ(written.size(), 2u);  // the third is open, in memory
+  for (const auto& c : written) EXPECT_LT(c.uncompressed_size, McapWriter::kChunkBytes + payload.size() + 64);
+  w.message(a, n, n, payload);
+  w.flush();
+  EXPECT_EQ(chunks().size(), 2u);
+  std::this_thread::sleep_for(std::chrono::duration<double>(McapWriter::kChunkSeconds + 0.05));
+  w.flush();  // the open chunk is a second old: out it goes
+  written = chunks();
+  ASSERT_EQ(written.size(), 3u);
+  EXPECT_EQ(written[2].end_time, n);
+  w.close();
 }
 
 }  // namespace
