@@ -182,7 +182,7 @@ uint16_t McapWriter::add_channel(uint16_t schema_id, const std::string& topic, c
 }
 
 void McapWriter::message(uint16_t channel_id, uint64_t log_time_ns, uint64_t publish_time_ns, const std::string& data) {
-  if (closed_) return;
+  if (closed_ || file_.failed()) return;  // a failed file takes no more rows: nothing to compress for it
   uint64_t& count = channel_count_[channel_id];
   std::string b;
   u16(b, channel_id);
