@@ -14,7 +14,8 @@ constexpr uint8_t kHeader = 0x01, kFooter = 0x02, kSchema = 0x03, kChannel = 0x0
                   kChunk = 0x06, kMessageIndex = 0x07, kChunkIndex = 0x08, kStatistics = 0x0B,
                   kSummaryOffset = 0x0E, kDataEnd = 0x0F;
 constexpr const char* kCompression = "zstd";
-// zstd's default level: JSON rows shrink about tenfold at a few ms of the recorder thread per chunk.
+// zstd's default level: the default mission's JSON messages shrink 4.6 times (docs/interface.md),
+// at some 100 MB of messages per second of the recorder thread.
 constexpr int kZstdLevel = 3;
 constexpr char kMagic[8] = {'\x89', 'M', 'C', 'A', 'P', '0', '\r', '\n'};
 

@@ -50,7 +50,8 @@ class McapWriter {
   /// Writes the open chunk if it has been open for kChunkSeconds, then hands the file every
   /// whole record.
   void flush();
-  /// Writes the open chunk, DataEnd, the summary section and the footer, and closes the file. Idempotent.
+  /// Writes the open chunk, DataEnd, the summary section and the footer, and closes the file.
+  /// Idempotent.
   void close();
   /// The file, for its write errors.
   const RowFile& file() const { return file_; }

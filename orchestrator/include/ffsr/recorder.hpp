@@ -4,8 +4,8 @@
 // format, for Foxglove, PlotJuggler or the mcap tools). Rows reach the files whole and at least
 // every 0.2 s (RowFile), so a run that dies keeps its recording up to the last flush (run.mcap:
 // up to its last chunk, at most about a second older; McapWriter), and a reader never finds half
-// a row. A write that fails (a full disk, EIO) is io_error(): the run
-// must end, and summary.json, for which space is reserved at the start, says why.
+// a row. A write that fails (a full disk, EIO) is io_error(): the run must end, and
+// summary.json, for which space is reserved at the start, says why.
 //
 // The recorder is an observer and must not slow the loop: the calls below only queue a
 // copy; one low-priority thread formats, hashes and writes, in call order. Drain points
