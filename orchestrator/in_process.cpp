@@ -15,6 +15,7 @@
 
 #include "ffsr/cli.hpp"
 #include "ffsr/controller.hpp"
+#include "ffsr/divergence.hpp"
 #include "ffsr/phase_machine.hpp"
 #include "ffsr/protocol.hpp"
 #include "ffsr/recorder.hpp"
@@ -52,6 +53,17 @@ int run_in_process(const Scenario& scenario, const std::string& scenario_path, c
     torques[ch] = std::vector<double>(static_cast<size_t>(channel_width(scenario.robot, ch)), 0.0);
   int64_t k = 0;
   plant.step_latch(scenario, phase, k);
+  // The plant server's divergence check and event, in the same order: the diverged state is
+  // recorded, then the event, then the run ends `error`.
+  auto end_diverged = [&](const Divergence& d, int64_t last_state_step) {
+    json fields = d.fields();
+    fields["last_state_step"] = last_state_step;
+    json e = {{"kind", "diverged"}, {"step", d.step}, {"t_s", step_time_s(d.step, scenario.dt_s)}};
+    e.update(fields);
+    recorder.event(e);
+    end_reason = "error";
+    end_detail = d.message();
+  };
   for (;; ++k) {
     wire::StateMsg state;
     state.header = wire::Header{run_id, 0, k, step_time_ns(k, scenario.dt_s), kPlantId};
@@ -60,6 +72,10 @@ int run_in_process(const Scenario& scenario, const std::string& scenario_path, c
     state.plant = plant.snapshot();
     recorder.state(state);
     extend_span(phase_log, phase, k);
+    if (auto diverged = check_divergence(scenario, state.plant, k)) {
+      end_diverged(*diverged, k);
+      break;
+    }
 
     const PhaseMachine::Decision d = phases.evaluate(k, state.plant);
     const double t = step_time_s(k, scenario.dt_s);
@@ -112,7 +128,12 @@ int run_in_process(const Scenario& scenario, const std::string& scenario_path, c
     }
     const wire::Assignment next = assignment_for(d.next, k + 1);
     plant.set_torques(applied_joint_torques(torques), torques["wheels"]);
-    plant.advance_to(step_time_s(k + 1, scenario.dt_s));
+    try {
+      plant.advance_to(step_time_s(k + 1, scenario.dt_s));
+    } catch (const std::exception& e) {
+      end_diverged(integrator_failure(k + 1, e.what()), k);
+      break;
+    }
     phase = d.next;
     assignment = next;
     plant.step_latch(scenario, phase, k + 1);

@@ -109,7 +109,21 @@ void OrchestratorNode::on_events() {
   std::lock_guard<std::mutex> lock(mu_);
   for (const auto& e : event_reader_.take()) {
     heard_from(e.header.writer_id);
-    if (e.header.writer_id != kPlantId || e.header.run_id != options_.run_id || e.kind != "plant_waiting") continue;
+    if (e.header.writer_id != kPlantId || e.header.run_id != options_.run_id) continue;
+    if (e.kind == "diverged") {
+      const json fields = json::parse(e.json, nullptr, false);
+      auto d = Divergence::from_fields(fields);
+      if (!d || !fields.contains("last_state_step") || !fields["last_state_step"].is_number_integer()) {
+        reject(kPlantId, wire::topic_name<wire::EventMsg>(), "malformed diverged event: " + e.json);
+        continue;
+      }
+      d->step = e.header.step;
+      log_event("diverged", e.header.step, fields);
+      diverged_.emplace(*d, fields["last_state_step"].get<int64_t>());
+      end_if_diverged(false);  // a state already handled is in the record
+      continue;
+    }
+    if (e.kind != "plant_waiting") continue;
     json fields = json::parse(e.json, nullptr, false);
     if (fields.is_discarded() || !fields.contains("missing") || !fields["missing"].is_array()) {
       reject(kPlantId, wire::topic_name<wire::EventMsg>(), "malformed plant_waiting event: " + e.json);
@@ -270,6 +284,7 @@ void OrchestratorNode::handle_state(wire::StateMsg& state) {
     it = sc.received.erase(it);
   }
 
+  if (end_if_diverged(true)) return;
   const PhaseMachine::Decision d = phases_.evaluate(k, state.plant);
   if (d.switched) {
     phase_log_.back().ended_by = d.reason;
@@ -304,6 +319,16 @@ void OrchestratorNode::handle_state(wire::StateMsg& state) {
     fault(id, g->second.kind, k, g->second.detail);
     if (mode_ == Mode::Ended) return;
   }
+}
+
+/// The plant stopped integrating: the run ends `error` with its message, once its last state is
+/// in the record (a state past it never comes). `record_last_state`: last_state_ is being handled
+/// now and not recorded yet.
+bool OrchestratorNode::end_if_diverged(bool record_last_state) {
+  if (!diverged_ || mode_ == Mode::Ended || last_state_step_ < diverged_->second) return false;
+  if (record_last_state) recorder_.state(last_state_);
+  finish("error", diverged_->first.message());
+  return true;
 }
 
 void OrchestratorNode::maybe_grant() {

@@ -12,6 +12,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "ffsr/divergence.hpp"
 #include "ffsr/phase_machine.hpp"
 #include "ffsr/cli.hpp"
 #include "ffsr/protocol.hpp"
@@ -147,6 +148,10 @@ class OrchestratorNode {
   double plant_deadline_s_ = 0;
   std::map<int64_t, StepCommands> steps_;
   std::map<int64_t, std::vector<std::string>> plant_missing_;  // step -> commands the plant reports it lacks
+  // The plant's `diverged` event and the step of its last state: the run ends `error` once
+  // that state is recorded (the two come on different topics, in either order).
+  std::optional<std::pair<Divergence, int64_t>> diverged_;
+  bool end_if_diverged(bool record_last_state);  // mu_ held; true if it ended the run
 
   // Channel ownership beyond the phase table: live swaps and fault policies.
   std::map<std::string, std::string> overrides_;                       // channel -> controller or $hold/$zero

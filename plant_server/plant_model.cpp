@@ -554,6 +554,15 @@ PlantModel::PlantModel(const Scenario& scenario) : impl_(std::make_unique<Impl>(
 
 PlantModel::~PlantModel() = default;
 
+namespace {
+
+/// A torque at its limit, whoever clipped it: the controllers clip to the same limits before
+/// sending, so the plant's own cut alone would never show. The tolerance takes in a
+/// controller's clip that lands a rounding below the limit.
+uint8_t at_limit(double tau, double limit) { return limit > 0 && std::abs(tau) >= limit * (1 - 1e-9) ? 1 : 0; }
+
+}  // namespace
+
 void PlantModel::set_torques(const std::vector<double>& joint_torque_Nm, const std::vector<double>& wheel_torque_Nm) {
   Impl& m = *impl_;
   const World& w = *m.world;
@@ -569,29 +578,23 @@ void PlantModel::set_torques(const std::vector<double>& joint_torque_Nm, const s
   for (std::size_t i = 0; i < w.links.size(); ++i) {
     double tau = joint_torque_Nm[i];
     const double limit = m.scenario.robot.links[i].torque_limit_Nm;
-    p.joint_sat[i] = 0;
-    if (limit > 0 && std::abs(tau) > limit) {
-      tau = std::copysign(limit, tau);
-      p.joint_sat[i] = 1;
-    }
+    if (limit > 0 && std::abs(tau) > limit) tau = std::copysign(limit, tau);
+    p.joint_sat[i] = at_limit(tau, limit);
     p.joint_torque[i] = tau;
   }
 
   for (std::size_t k = 0; k < w.wheels.size(); ++k) {
     double tau = wheel_torque_Nm[k];
     const WheelSpec& ws = m.scenario.robot.wheels[k];
-    p.wheel_sat[k] = 0;
     p.wheel_speed_sat[k] = 0;
-    if (ws.torque_limit_Nm > 0 && std::abs(tau) > ws.torque_limit_Nm) {
-      tau = std::copysign(ws.torque_limit_Nm, tau);
-      p.wheel_sat[k] = 1;
-    }
+    if (ws.torque_limit_Nm > 0 && std::abs(tau) > ws.torque_limit_Nm) tau = std::copysign(ws.torque_limit_Nm, tau);
     // At the speed limit the motor may brake the wheel but not spin it up further.
     const double speed = w.wheels[k].getRate(state);
     if (ws.speed_limit_rad_s > 0 && std::abs(speed) >= ws.speed_limit_rad_s && tau * speed > 0) {
       tau = 0;
       p.wheel_speed_sat[k] = 1;
     }
+    p.wheel_sat[k] = at_limit(tau, ws.torque_limit_Nm);
     p.wheel_torque[k] = tau;
   }
 

@@ -10,6 +10,7 @@
 #include <nlohmann/json.hpp>
 
 #include "ffsr/cli.hpp"
+#include "ffsr/divergence.hpp"
 
 namespace ffsr {
 namespace {
@@ -129,7 +130,7 @@ std::vector<std::string> PlantNode::missing_commands(const std::vector<wire::Cha
 /// grant's sources differ from the expected ones, so the result does not depend on which of
 /// the grant and the commands came first.
 void PlantNode::try_advance() {
-  if (stop_ || step_ < 0) return;
+  if (stop_ || step_ < 0 || diverged_) return;  // a diverged plant integrates no more: the orchestrator ends the run
   if (ahead_ && grant_ && grant_->sources != expected_sources_) {
     model_.restore(*ahead_->before);
     last_applied_ = std::move(ahead_->applied_before);
@@ -146,6 +147,7 @@ void PlantNode::try_advance() {
       model_.restore(*model_.checkpoint());  // the same restart as after taking a step back
     }
     integrate(sources);
+    if (diverged_) return;
   }
   if (!grant_) return;
   phase_ = grant_->next_phase;
@@ -177,7 +179,11 @@ void PlantNode::integrate(const std::vector<wire::ChannelSource>& sources) {
   trace_.mark(step_, "integrate_begin");
   model_.set_torques(applied_joint_torques(torques), torques["wheels"]);
   last_applied_ = std::move(torques);
-  model_.advance_to(step_time_s(step_ + 1, scenario_.dt_s));
+  try {
+    model_.advance_to(step_time_s(step_ + 1, scenario_.dt_s));
+  } catch (const std::exception& e) {  // Simbody gives up on a state it cannot integrate
+    report_divergence(integrator_failure(step_ + 1, e.what()));
+  }
   trace_.mark(step_, "integrate_end");
 }
 
@@ -190,10 +196,27 @@ void PlantNode::publish_state() {
   msg.applied_grant_revision = applied_revision_;
   expected_sources_ = sources_of(assignment_);
   msg.plant = model_.snapshot();
+  const std::optional<Divergence> diverged = check_divergence(scenario_, msg.plant, step_);
   trace_.mark(step_, "write_begin");
-  state_writer_.write(msg);
+  state_writer_.write(msg);  // the diverged state too: the record shows how far it went
   trace_.mark(step_, "write_end");
   last_state_s_ = wall_seconds();
+  if (diverged) report_divergence(*diverged);
+}
+
+/// Past this point the integrator would grind on with ever smaller steps (or produce NaN), and
+/// the run would end as a silent plant: so the plant stops integrating and says why. The
+/// orchestrator ends the run `error` once it holds the last state, `last_state_step`.
+void PlantNode::report_divergence(const Divergence& d) {
+  diverged_ = true;
+  nlohmann::json fields = d.fields();
+  fields["last_state_step"] = d.quantity == "integrator" ? step_ : d.step;
+  wire::EventMsg e;
+  e.header = wire::Header{options_.run_id, 0, d.step, step_time_ns(d.step, scenario_.dt_s), kPlantId};
+  e.kind = "diverged";
+  e.json = fields.dump();
+  event_writer_.write(e);
+  spdlog::error("plant: {}", d.message());
 }
 
 /// While it is not stepping (before the start; a step waiting 10 ms or more, e.g. paused), the

@@ -10,6 +10,7 @@
 #include <string>
 
 #include "ffsr/cli.hpp"
+#include "ffsr/divergence.hpp"
 #include "ffsr/protocol.hpp"
 #include "ffsr/trace.hpp"
 #include "ffsr/wire.hpp"
@@ -48,6 +49,7 @@ class PlantNode {
   void say_hello_if_idle(double now);  // mu_ held
   void announce_if_changed();
   void report_if_waiting(double now);  // mu_ held
+  void report_divergence(const Divergence& d);  // mu_ held
 
   const Scenario& scenario_;
   PlantNodeOptions options_;
@@ -83,6 +85,7 @@ class PlantNode {
   std::string phase_;
   wire::Assignment assignment_;
   bool stop_ = false;
+  bool diverged_ = false;  // the last state published is the last: see report_divergence()
   bool heard_orchestrator_ = false;  // its hello on the Grant stream has arrived
   double last_state_s_ = 0;          // wall time of the last State written (hello included)
   double last_activity_s_ = 0;

@@ -505,7 +505,8 @@ InitialState read_initial(const Reader& r, const json& v, const std::string& p, 
 }
 
 PlantConfig read_plant(const Reader& r, const json& v, const std::string& p) {
-  r.object(v, p, {"integrator", "accuracy", "fixed_step_s", "base_disturbance_torque_Nm"});
+  r.object(v, p, {"integrator", "accuracy", "fixed_step_s", "base_disturbance_torque_Nm", "max_base_rate_rad_s",
+                  "max_joint_rate_rad_s", "max_wheel_speed_rad_s"});
   static const std::vector<std::pair<std::string, IntegratorKind>> kinds = {
       {"RungeKuttaMerson", IntegratorKind::RungeKuttaMerson},
       {"RungeKuttaFeldberg", IntegratorKind::RungeKuttaFeldberg},
@@ -526,6 +527,10 @@ PlantConfig read_plant(const Reader& r, const json& v, const std::string& p) {
   if (const json* f = Reader::optional(v, "fixed_step_s")) c.fixed_step_s = r.non_negative(*f, sub(p, "fixed_step_s"));
   if (const json* d = Reader::optional(v, "base_disturbance_torque_Nm"))
     c.base_disturbance_torque_Nm = r.vec3(*d, sub(p, "base_disturbance_torque_Nm"));
+  for (auto [key, bound] : {std::pair{"max_base_rate_rad_s", &c.max_base_rate_rad_s},
+                            std::pair{"max_joint_rate_rad_s", &c.max_joint_rate_rad_s},
+                            std::pair{"max_wheel_speed_rad_s", &c.max_wheel_speed_rad_s}})
+    if (const json* b = Reader::optional(v, key)) *bound = r.positive(*b, sub(p, key));
   return c;
 }
 

@@ -47,7 +47,7 @@ CaptureBaseAttitude::CaptureBaseAttitude(const Scenario& scenario, const Control
   axes_pinv_ = axes_.completeOrthogonalDecomposition().pseudoInverse();
 }
 
-Eigen::VectorXd CaptureBaseAttitude::wheel_torques(const PlantSnapshot& s, Eigen::Vector3d* attitude_error) const {
+Eigen::VectorXd CaptureBaseAttitude::wheel_torques(const PlantSnapshot& s, Eigen::Vector3d* attitude_error, int* torques_clipped) const {
   const Eigen::Matrix3d R0 = capture::rotation_from_quaternion(s.base_quaternion);
   const Eigen::Vector3d w_B = R0.transpose() * capture::to_eigen(s.base_angular_velocity_rad_s);  // base frame
   Eigen::Vector3d e = attitude_from_quaternion(sequence_, s.base_quaternion) - goal_;
@@ -64,17 +64,19 @@ Eigen::VectorXd CaptureBaseAttitude::wheel_torques(const PlantSnapshot& s, Eigen
   // (5.13) tau~_B = -tau_w - w_B x h_w  =>  tau_w = -tau~_B - w_B x h_w.
   const Eigen::Vector3d tau_w = -tau_B - w_B.cross(h_w);
   Eigen::VectorXd tau = axes_pinv_ * tau_w;
-  for (int k = 0; k < tau.size(); ++k) tau(k) = std::max(-limits_[k], std::min(limits_[k], tau(k)));
+  const int clipped = clip_to_limits(tau.data(), limits_);
   if (attitude_error) *attitude_error = e;
+  if (torques_clipped) *torques_clipped = clipped;
   return tau;
 }
 
 void CaptureBaseAttitude::compute(const ControllerInput& in, ControllerOutput& out) {
   Eigen::Vector3d e;
-  const Eigen::VectorXd tau = wheel_torques(*in.plant, &e);
+  int clipped = 0;
+  const Eigen::VectorXd tau = wheel_torques(*in.plant, &e, &clipped);
   out.set("wheels", std::vector<double>(tau.data(), tau.data() + tau.size()));
   out.diagnostics = {{"attitude_error_roll {rad}", e(0)}, {"attitude_error_pitch {rad}", e(1)},
-                     {"attitude_error_yaw {rad}", e(2)}};
+                     {"attitude_error_yaw {rad}", e(2)}, {"torques_clipped {1}", static_cast<double>(clipped)}};
 }
 
 std::unique_ptr<Controller> make_capture_base_attitude(const Scenario& s, const ControllerSpec& c) {

@@ -190,8 +190,7 @@ void CaptureHybrid::compute(const ControllerInput& in, ControllerOutput& out) {
     }
   }
   Eigen::VectorXd tau = nr == n ? Eigen::VectorXd(G.fullPivLu().solve(rhs)) : Eigen::VectorXd(G.completeOrthogonalDecomposition().solve(rhs));
-  for (int i = 0; i < n; ++i)
-    if (limits_[i] > 0) tau(i) = std::max(-limits_[i], std::min(limits_[i], tau(i)));
+  const int clipped = clip_to_limits(tau.data(), limits_);
 
   out.set(channels().front(), std::vector<double>(tau.data(), tau.data() + tau.size()));
   out.diagnostics = {{"force {N}", F_ef},
@@ -202,7 +201,8 @@ void CaptureHybrid::compute(const ControllerInput& in, ControllerOutput& out) {
                      {"motion_error_2 {m}", e_rv.size() > 1 ? e_rv(1) : 0.0},
                      {"orientation_error {rad}", e_w.norm()},
                      {"spin_angle_desired {rad}", spin.integral},
-                     {"spin_rate_desired {rad/s}", spin.value}};
+                     {"spin_rate_desired {rad/s}", spin.value},
+                     {"torques_clipped {1}", static_cast<double>(clipped)}};
 }
 
 std::unique_ptr<Controller> make_capture_hybrid(const Scenario& s, const ControllerSpec& c) {

@@ -204,9 +204,9 @@ void PostCaptureSmc::compute(const ControllerInput& in, ControllerOutput& out) {
     tau.head(n) = A_hat.topLeftCorner(n, n) * tau_star.head(n) + A_hat.topRightCorner(n, 3) * qdd_S + Bq.head(n);
     tau.tail(3) = tau_w;
   }
-  for (int i = 0; i < n; ++i)
-    if (joint_limits_[i] > 0) tau(i) = std::max(-joint_limits_[i], std::min(joint_limits_[i], tau(i)));
-  for (int k = 0; k < 3; ++k) tau(n + k) = std::max(-wheel_limits_[k], std::min(wheel_limits_[k], tau(n + k)));
+  // After the wheel-aware allocation the wheels sit exactly at their limits: not cut here, and
+  // `wheel_limited` says so.
+  const int clipped = clip_to_limits(tau.data(), joint_limits_) + clip_to_limits(tau.data() + n, wheel_limits_);
 
   out.set("joints", std::vector<double>(tau.data(), tau.data() + n));
   out.set("wheels", std::vector<double>(tau.data() + n, tau.data() + dof));
@@ -220,6 +220,7 @@ void PostCaptureSmc::compute(const ControllerInput& in, ControllerOutput& out) {
   out.diagnostics.emplace_back("gain {rad/s^2}", gains.k(0));
   out.diagnostics.emplace_back("sigma_max {rad/s}", sigma_max);
   out.diagnostics.emplace_back("wheel_limited {1}", wheel_saturated ? 1.0 : 0.0);
+  out.diagnostics.emplace_back("torques_clipped {1}", static_cast<double>(clipped));
 }
 
 std::unique_ptr<Controller> make_post_capture_smc(const Scenario& s, const ControllerSpec& c) {

@@ -1,6 +1,7 @@
 #include "ffsr/controller.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <functional>
 
 namespace ffsr {
@@ -12,6 +13,16 @@ void ControllerOutput::set(const std::string& channel, std::vector<double> value
       return;
     }
   channels.emplace_back(channel, std::move(values));
+}
+
+int clip_to_limits(double* values, const std::vector<double>& limits) {
+  int clipped = 0;
+  for (std::size_t i = 0; i < limits.size(); ++i) {
+    if (!(limits[i] > 0) || std::abs(values[i]) <= limits[i]) continue;
+    values[i] = std::copysign(limits[i], values[i]);
+    ++clipped;
+  }
+  return clipped;
 }
 
 ParamReader::ParamReader(const Scenario& scenario, const ControllerSpec& spec) : scenario_(scenario), spec_(spec) {

@@ -343,6 +343,15 @@ TEST(PlantModel, TorqueAndSpeedLimits) {
   EXPECT_EQ(s.joint_torque_saturated, std::vector<uint8_t>(3, 0));
   EXPECT_EQ(s.wheel_torque_saturated, std::vector<uint8_t>(3, 0));
 
+  // A command a controller already clipped to the limit (or a rounding below it) is at the
+  // limit too: the flag says so, whoever clipped. Just inside it is not.
+  plant.set_torques({10, -10 * (1 - 1e-12), 9.99}, {5, -5 * (1 - 1e-12), 4.99});
+  plant.advance_to(3 * kDt);
+  s = plant.snapshot();
+  EXPECT_EQ(s.applied_joint_torque_Nm, (std::vector<double>{10, -10 * (1 - 1e-12), 9.99}));
+  EXPECT_EQ(s.joint_torque_saturated, (std::vector<uint8_t>{1, 1, 0}));
+  EXPECT_EQ(s.wheel_torque_saturated, (std::vector<uint8_t>{1, 1, 0}));
+
   // Wheels at (and just below) the speed limit: torque that would spin them further is cut,
   // braking torque is allowed.
   Scenario fast = table41_scenario();

@@ -92,6 +92,15 @@ struct PlantConfig {
   /// A constant external torque on the base, inertial frame (thesis §5.5 item 5: D = [0, 0, 0.1]
   /// N m). It is the only external action: with it the angular momentum grows by D t.
   Vec3 base_disturbance_torque_Nm{};
+  /// Divergence bounds: a published state past one of these (or not finite) ends the run
+  /// `error`, naming the quantity and the step, instead of the integrator grinding on.
+  /// |base angular velocity| in rad/s; the shipped scenarios stay below 0.5.
+  double max_base_rate_rad_s = 10;
+  /// Each |joint rate| in rad/s; the shipped scenarios stay below 2.
+  double max_joint_rate_rad_s = 50;
+  /// Each |wheel speed| in rad/s; 0 = twice that wheel's speed_limit_rad_s (the plant stops
+  /// spinning a wheel up at its limit, so a healthy run stays just about at or below it).
+  double max_wheel_speed_rad_s = 0;
 };
 
 /// How the end-effector tip and the target touch before the rigid connection (spec 05 §2.4).

@@ -38,7 +38,8 @@ class CaptureBaseAttitude : public Controller {
   std::vector<std::string> channels() const override { return {"wheels"}; }
   void compute(const ControllerInput& in, ControllerOutput& out) override;
   /// The law itself, for a state; also used by tests.
-  Eigen::VectorXd wheel_torques(const PlantSnapshot& s, Eigen::Vector3d* attitude_error = nullptr) const;
+  Eigen::VectorXd wheel_torques(const PlantSnapshot& s, Eigen::Vector3d* attitude_error = nullptr,
+                                int* torques_clipped = nullptr) const;
 
  private:
   EulerSequence sequence_;

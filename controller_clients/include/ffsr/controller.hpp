@@ -61,6 +61,11 @@ class ParamReader {
   std::string prefix_;
 };
 
+/// Clips values[i] to +-limits[i] (a limit of 0: unlimited), for a law that must not ask for
+/// more than the plant gives; returns how many it cut, for the law's `torques_clipped {1}`
+/// diagnostic (the plant's saturation flags cannot say who cut).
+int clip_to_limits(double* values, const std::vector<double>& limits);
+
 /// Every controller type the factory can build.
 std::vector<std::string> known_controller_types();
 /// Builds the controller `spec` of `scenario`; throws ScenarioError on bad parameters.
