@@ -588,13 +588,13 @@ void PlantModel::set_torques(const std::vector<double>& joint_torque_Nm, const s
     const WheelSpec& ws = m.scenario.robot.wheels[k];
     p.wheel_speed_sat[k] = 0;
     if (ws.torque_limit_Nm > 0 && std::abs(tau) > ws.torque_limit_Nm) tau = std::copysign(ws.torque_limit_Nm, tau);
+    p.wheel_sat[k] = at_limit(tau, ws.torque_limit_Nm);  // the speed limit below has its own flag
     // At the speed limit the motor may brake the wheel but not spin it up further.
     const double speed = w.wheels[k].getRate(state);
     if (ws.speed_limit_rad_s > 0 && std::abs(speed) >= ws.speed_limit_rad_s && tau * speed > 0) {
       tau = 0;
       p.wheel_speed_sat[k] = 1;
     }
-    p.wheel_sat[k] = at_limit(tau, ws.torque_limit_Nm);
     p.wheel_torque[k] = tau;
   }
 

@@ -1,6 +1,7 @@
 // Scenario loading: the default file loads to the expected values, and every kind of bad
 // input is rejected with a one-line "FILE: KEY: expected WHAT, got GOT" naming the key.
 #include "ffsr/scenario.hpp"
+#include "ffsr/divergence.hpp"
 #include "ffsr/protocol.hpp"
 
 #include <gtest/gtest.h>
@@ -896,4 +897,58 @@ TEST(ScenarioTarget, TargetSignalsAndLatchNeedATarget) {
     j["phases"][0]["exits"][0] = {{"to", "rigid_connection"}, {"when", {{{"signal", signal}, {"above", 0.5}}}}};
     EXPECT_EQ(error_of(j), "") << signal;
   }
+}
+
+TEST(ScenarioPlant, DivergenceBoundsDefaultAndValidate) {
+  const Scenario d = ffsr::load_scenario(kDefault);
+  EXPECT_DOUBLE_EQ(d.plant.max_base_rate_rad_s, 10);
+  EXPECT_DOUBLE_EQ(d.plant.max_joint_rate_rad_s, 200);
+  EXPECT_DOUBLE_EQ(d.plant.max_wheel_speed_rad_s, 0);  // 2 x each wheel's speed limit
+  json j = default_json();
+  j["plant"]["max_base_rate_rad_s"] = 2;
+  j["plant"]["max_joint_rate_rad_s"] = 3;
+  j["plant"]["max_wheel_speed_rad_s"] = 4;
+  const Scenario s = ffsr::parse_scenario(j.dump(), kFile);
+  EXPECT_DOUBLE_EQ(s.plant.max_base_rate_rad_s, 2);
+  EXPECT_DOUBLE_EQ(s.plant.max_joint_rate_rad_s, 3);
+  EXPECT_DOUBLE_EQ(s.plant.max_wheel_speed_rad_s, 4);
+  for (const char* key : {"max_base_rate_rad_s", "max_joint_rate_rad_s", "max_wheel_speed_rad_s"}) {
+    for (const json bad : {json(0), json(-1), json("10")}) {
+      j = default_json();
+      j["plant"][key] = bad;
+      EXPECT_TRUE(RejectedAt(error_of(j), std::string("plant.") + key)) << error_of(j);
+    }
+  }
+}
+
+TEST(ScenarioPlant, DivergenceNamesTheQuantityAndTheBound) {
+  const Scenario s = ffsr::load_scenario(kDefault);
+  ffsr::PlantSnapshot p;
+  p.joint_angles_rad = p.joint_rates_rad_s = std::vector<double>(s.robot.links.size(), 0.0);
+  p.wheel_angles_rad = p.wheel_speeds_rad_s = std::vector<double>(s.robot.wheels.size(), 0.0);
+  EXPECT_FALSE(ffsr::check_divergence(s, p, 7));
+  p.base_angular_velocity_rad_s = {6, 8, 0};  // |w| = 10: at the bound, not past it
+  EXPECT_FALSE(ffsr::check_divergence(s, p, 7));
+  p.base_angular_velocity_rad_s = {6, 8, 1};
+  auto d = ffsr::check_divergence(s, p, 7);
+  ASSERT_TRUE(d);
+  EXPECT_EQ(d->quantity, "base_rate");
+  EXPECT_EQ(d->step, 7);
+  EXPECT_EQ(d->bound_key, "plant.max_base_rate_rad_s");
+  EXPECT_EQ(d->message(), "plant diverged at step 7: base_rate = 10.0499, past the bound 10 (plant.max_base_rate_rad_s)");
+  p.base_angular_velocity_rad_s = {0, 0, 0};
+  p.wheel_speeds_rad_s[1] = -2 * s.robot.wheels[1].speed_limit_rad_s - 1;  // the default: twice the speed limit
+  d = ffsr::check_divergence(s, p, 8);
+  ASSERT_TRUE(d);
+  EXPECT_EQ(d->quantity, "wheel_speed_2");
+  EXPECT_DOUBLE_EQ(d->bound, 2 * s.robot.wheels[1].speed_limit_rad_s);
+  p.joint_rates_rad_s[2] = std::nan("");  // not finite comes first, whatever else is past its bound
+  d = ffsr::check_divergence(s, p, 9);
+  ASSERT_TRUE(d);
+  EXPECT_EQ(d->quantity, "joint_rate_3");
+  EXPECT_EQ(d->message(), "plant diverged at step 9: joint_rate_3 = nan, not finite");
+  auto back = ffsr::Divergence::from_fields(d->fields());
+  ASSERT_TRUE(back);
+  back->step = 9;  // the event's header carries the step
+  EXPECT_EQ(back->message(), d->message());
 }

@@ -96,8 +96,8 @@ struct PlantConfig {
   /// `error`, naming the quantity and the step, instead of the integrator grinding on.
   /// |base angular velocity| in rad/s; the shipped scenarios stay below 0.5.
   double max_base_rate_rad_s = 10;
-  /// Each |joint rate| in rad/s; the shipped scenarios stay below 2.
-  double max_joint_rate_rad_s = 50;
+  /// Each |joint rate| in rad/s; Example 2's screwdriver joint peaks at 50 (2880 deg/s).
+  double max_joint_rate_rad_s = 200;
   /// Each |wheel speed| in rad/s; 0 = twice that wheel's speed_limit_rad_s (the plant stops
   /// spinning a wheel up at its limit, so a healthy run stays just about at or below it).
   double max_wheel_speed_rad_s = 0;
