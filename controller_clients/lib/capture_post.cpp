@@ -192,8 +192,9 @@ void PostCaptureSmc::compute(const ControllerInput& in, ControllerOutput& out) {
   }
   Eigen::VectorXd tau = A_hat * tau_star;  // (4.12) tau = A_hat tau*
 
-  bool wheel_saturated = false;
-  for (int k = 0; k < 3; ++k) wheel_saturated = wheel_saturated || std::abs(tau(n + k)) > wheel_limits_[k];
+  int wheels_clipped = 0;  // by the allocation below or by the clip after it
+  for (int k = 0; k < 3; ++k) wheels_clipped += std::abs(tau(n + k)) > wheel_limits_[k] ? 1 : 0;
+  const bool wheel_saturated = wheels_clipped > 0;
   if (wheel_saturated && aware_allocation_) {
     // The wheels cannot deliver the base channels' demand: hold them at their limits and give
     // the joints their own accelerations tau*_J with the base accelerating as it then will.
@@ -204,9 +205,8 @@ void PostCaptureSmc::compute(const ControllerInput& in, ControllerOutput& out) {
     tau.head(n) = A_hat.topLeftCorner(n, n) * tau_star.head(n) + A_hat.topRightCorner(n, 3) * qdd_S + Bq.head(n);
     tau.tail(3) = tau_w;
   }
-  // After the wheel-aware allocation the wheels sit exactly at their limits: not cut here, and
-  // `wheel_limited` says so.
-  const int clipped = clip_to_limits(tau.data(), joint_limits_) + clip_to_limits(tau.data() + n, wheel_limits_);
+  const int clipped = clip_to_limits(tau.data(), joint_limits_) + wheels_clipped;
+  clip_to_limits(tau.data() + n, wheel_limits_);  // a no-op after the wheel-aware allocation
 
   out.set("joints", std::vector<double>(tau.data(), tau.data() + n));
   out.set("wheels", std::vector<double>(tau.data() + n, tau.data() + dof));
