@@ -416,7 +416,8 @@ int cmd_run(const Args& args) {
   std::optional<wire::Domain> domain;  // the launcher's own participant: the check below, then the run's status
   if (!args.has("in-process")) {
     domain.emplace(scenario.runtime.domain_id, run_id, "launcher_" + std::to_string(getpid()), scenario.runtime.liveliness_lease_s, wire::discovery_from_name(scenario.runtime.discovery));
-    refuse_if_live(*domain);
+    // An id this launcher made (its time and pid) cannot be live: only a given one is checked.
+    if (args.has("run-id")) refuse_if_live(*domain);
   }
   make_dirs(out + "/logs");
   remove_stale(out + "/summary.json");  // else it would hide an orchestrator that dies
