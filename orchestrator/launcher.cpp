@@ -227,9 +227,8 @@ int exit_status_of(const std::string& end_reason) {
   return 1;
 }
 
-/// The orchestrator's own last words (main's "ffsr-orchestrator: ..." line), if its log has them.
+/// A process's own last words (its main's "ffsr-plant: what went wrong" line), if its log has them.
 std::string last_error_of(const std::string& log_path) {
-  // Each program's last words: "ffsr-plant: what went wrong".
   std::ifstream in(log_path);
   std::string line, last;
   while (std::getline(in, line)) {

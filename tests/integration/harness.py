@@ -8,6 +8,7 @@ import csv
 import json
 import math
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -195,14 +196,22 @@ def done():
     sys.exit(1 if _failures else 0)
 
 
+def ctl(rid, *args):
+    """`ffsr ctl ARGS --run RID`; returns (exit code, its output)."""
+    p = ffsr("ctl", *args, "--run", rid, timeout=30)
+    return p.returncode, (p.stdout + p.stderr).strip()
+
+
 def wait_until_paused(rid, timeout=30):
-    """Waits until a run started with --paused holds at step 0 (every participant matched)."""
+    """Waits until a run holds paused (a --paused run: at step 0, every participant matched);
+    returns the step it holds at."""
     until = time.time() + timeout
     while time.time() < until:
-        if "mode paused" in ffsr("ctl", "status", "--run", rid).stdout:
-            return
+        code, msg = ctl(rid, "status")
+        if "mode paused" in msg:
+            return int(re.search(r"step (-?\d+)", msg).group(1))
         time.sleep(0.05)
-    raise AssertionError("run %s never reached its start" % rid)
+    raise AssertionError("run %s never paused" % rid)
 
 
 def wait_run(procs, timeout=120):

@@ -8,29 +8,12 @@ A bound set in the scenario (`plant.max_base_rate_rad_s`) is the one applied and
 import copy
 import json
 import os
-import re
-import time
 
 import harness as h
 
 d = h.scratch("diverge")
 with open(os.path.join(h.ROOT, "configs", "ch4_shadow_asmc.json")) as f:
     shadow = json.load(f)
-
-
-def ctl(rid, *args):
-    p = h.ffsr("ctl", *args, "--run", rid, timeout=30)
-    return p.returncode, (p.stdout + p.stderr).strip()
-
-
-def wait_paused(rid, timeout=30):
-    until = time.time() + timeout
-    while time.time() < until:
-        code, msg = ctl(rid, "status")
-        if "mode paused" in msg:
-            return int(re.search(r"step (-?\d+)", msg).group(1))
-        time.sleep(0.05)
-    raise AssertionError("run %s never paused" % rid)
 
 
 def check_diverged(name, out, code, text, quantity=None, bound_key=None):
@@ -65,10 +48,10 @@ def check_diverged(name, out, code, text, quantity=None, bound_key=None):
 path = h.write_scenario(d, "ch4_shadow_asmc", shadow)
 out_live = os.path.join(d, "live")
 p, rid = h.start_run(path, out_live, "--paused", tag="divlive", quiet=False)
-wait_paused(rid)
-code, msg = ctl(rid, "assign", "wheels", "asmc", "--at-step", "20")
+h.wait_until_paused(rid)
+code, msg = h.ctl(rid, "assign", "wheels", "asmc", "--at-step", "20")
 h.check(code == 0, "ctl assign wheels asmc --at-step 20 accepted: " + msg)
-code, msg = ctl(rid, "resume")
+code, msg = h.ctl(rid, "resume")
 h.check(code == 0, "ctl resume accepted: " + msg)
 stdout, stderr = p.communicate(timeout=120)
 e_live = check_diverged("ctl assign", out_live, p.returncode, stdout + stderr)

@@ -4,7 +4,6 @@ new controller scheduled from step K; killing the old controller afterwards chan
 nothing; pause, step, run-to and shadow work on a running run."""
 import copy
 import os
-import re
 import time
 
 import harness as h
@@ -30,30 +29,15 @@ h.check([(x["controller"], x["first_step"]) for x in joints_a] == [("joint_pd", 
         "scheduled: joints move from joint_pd to joint_pd_b at step %d" % K, joints_a)
 
 
-def ctl(rid, *args):
-    p = h.ffsr("ctl", *args, "--run", rid, timeout=30)
-    return p.returncode, (p.stdout + p.stderr).strip()
-
-
-def wait_paused(rid, timeout=30):
-    until = time.time() + timeout
-    while time.time() < until:
-        code, msg = ctl(rid, "status")
-        if "mode paused" in msg:
-            return int(re.search(r"step (-?\d+)", msg).group(1))
-        time.sleep(0.05)
-    raise AssertionError("run %s never paused" % rid)
-
-
 live = h.write_scenario(d, "live", base)
 out_b = os.path.join(d, "b")
 p, rid = h.start_run(live, out_b, "--paused", tag="swapB")
-step0 = wait_paused(rid)
+step0 = h.wait_until_paused(rid)
 h.check(step0 == 0, "--paused: the run holds at step 0 (status says %d)" % step0)
 # A pause longer than the peers' silence limit (10 s): the orchestrator's status keeps the plant
 # and the controllers waiting, so the run goes on afterwards (and must give the same log).
 time.sleep(11)
-code, msg = ctl(rid, "status")
+code, msg = h.ctl(rid, "status")
 
 
 def alive(pid):
@@ -68,22 +52,22 @@ peers = {who: h.pid_of(out_b, who) for who in ("plant", "attitude_pd", "joint_pd
          if any(c["id"] == who for c in base["controllers"]) or who == "plant"}
 h.check(code == 0 and "mode paused" in msg and all(alive(pid) for pid in peers.values()),
         "after 11 s paused the plant and every controller still wait (%s): %s" % (", ".join(sorted(peers)), msg.strip()[:60]))
-code, msg = ctl(rid, "run-to", "2.0")
+code, msg = h.ctl(rid, "run-to", "2.0")
 h.check(code == 0, "ctl run-to 2.0 accepted: " + msg)
-at = wait_paused(rid)
+at = h.wait_until_paused(rid)
 h.check(at == 200, "run-to 2.0 pauses at step 200 (got %d)" % at)
-code, msg = ctl(rid, "step", "5")
-at = wait_paused(rid)
+code, msg = h.ctl(rid, "step", "5")
+at = h.wait_until_paused(rid)
 h.check(code == 0 and at == 205, "ctl step 5 advances exactly 5 steps (now %d)" % at)
-code, msg = ctl(rid, "assign", "joints", "joint_pd_b", "--at-step", "100")
+code, msg = h.ctl(rid, "assign", "joints", "joint_pd_b", "--at-step", "100")
 h.check(code != 0 and "already decided" in msg, "assign at a past step is refused: " + msg)
-code, msg = ctl(rid, "assign", "joints", "nobody")
+code, msg = h.ctl(rid, "assign", "joints", "nobody")
 h.check(code != 0 and "not a controller" in msg, "assign to an unknown controller is refused: " + msg)
-code, msg = ctl(rid, "shadow", "joints", "joint_pd_c")
+code, msg = h.ctl(rid, "shadow", "joints", "joint_pd_c")
 h.check(code == 0, "ctl shadow joints joint_pd_c accepted: " + msg)
-code, msg = ctl(rid, "assign", "joints", "joint_pd_b", "--at-step", str(K))
+code, msg = h.ctl(rid, "assign", "joints", "joint_pd_b", "--at-step", str(K))
 h.check(code == 0 and ("at step %d" % K) in msg, "ctl assign joints joint_pd_b --at-step %d accepted: %s" % (K, msg))
-code, msg = ctl(rid, "resume")
+code, msg = h.ctl(rid, "resume")
 h.check(code == 0, "ctl resume accepted: " + msg)
 old_pid = h.pid_of(out_b, "joint_pd")
 h.wait_rows(out_b, K + 100)

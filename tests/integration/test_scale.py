@@ -39,8 +39,11 @@ def started(out):
 def start_together(path, n, label):
     """Starts n paused runs at once; returns [(Popen, run id, out, seconds to step 0 or None)]."""
     t0 = time.time()
-    runs = [h.start_run(path, os.path.join(d, "%s%d" % (label, i)), "--paused", tag="%s%d" % (label, i)) + (os.path.join(d, "%s%d" % (label, i)),)
-            for i in range(n)]
+    runs = []
+    for i in range(n):
+        out = os.path.join(d, "%s%d" % (label, i))
+        p, rid = h.start_run(path, out, "--paused", tag="%s%d" % (label, i))
+        runs.append((p, rid, out))
     at = {}
     until = t0 + 120
     while len(at) < n and time.time() < until and not any(p.poll() is not None for p, _, _ in runs):
