@@ -3,7 +3,7 @@
 #include <cmath>
 
 #include "ffsr/capture_model.hpp"
-#include "ffsr/deploying.hpp"
+#include "ffsr/deploying_control.hpp"
 #include "ffsr/sliding_mode.hpp"
 
 namespace ffsr::deploying {

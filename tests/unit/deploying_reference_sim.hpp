@@ -10,7 +10,7 @@
 
 #include <Eigen/Dense>
 
-#include "ffsr/deploying.hpp"
+#include "ffsr/deploying_control.hpp"
 #include "ffsr/sliding_mode.hpp"
 
 namespace ffsr::deploying::testing {

@@ -1,7 +1,7 @@
 // The Chapter 3 science core (deploying.hpp): J(t) against Table 3.1, the environment against
 // closed forms, the wheels, the DC motor and its limits, the unloading law, the laws' algebra,
 // and closed-loop runs of (a)-(e) on the reference plant of deploying_reference_sim.hpp.
-#include "ffsr/deploying.hpp"
+#include "ffsr/deploying_control.hpp"
 
 #include <gtest/gtest.h>
 
