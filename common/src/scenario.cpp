@@ -764,7 +764,8 @@ PhaseExit read_exit(const Reader& r, const json& v, const std::string& p) {
   return e;
 }
 
-PhaseSpec read_phase(const Reader& r, const json& v, const std::string& p, const std::vector<ControllerSpec>& cs) {
+PhaseSpec read_phase(const Reader& r, const json& v, const std::string& p, const std::vector<ControllerSpec>& cs,
+                     const RobotSpec& robot) {
   r.object(v, p, {"name", "assign", "shadow", "exits", "attach_target"});
   PhaseSpec ph;
   ph.name = r.identifier(r.required(v, p, "name"), sub(p, "name"));
@@ -775,7 +776,9 @@ PhaseSpec read_phase(const Reader& r, const json& v, const std::string& p, const
   r.object(assign, ap, known_channels());
   for (const auto& ch : known_channels()) {
     const json* id = Reader::optional(assign, ch);
-    if (!id && ch == kJointForceChannel) {  // optional: zero unless a force controller drives it
+    // joint_force and magnetorquers are optional (zero unless a controller drives them), and so
+    // is any channel of width 0 (joints without an arm).
+    if (!id && (ch == kJointForceChannel || ch == kMagnetorquerChannel || channel_width(robot, ch) == 0)) {
       ph.assign[ch] = kUnassignedZero;
       continue;
     }
@@ -828,11 +831,11 @@ void check_target_use(const Reader& r, const json& phases_json, const Scenario& 
 }
 
 std::vector<PhaseSpec> read_phases(const Reader& r, const json& v, const std::string& p,
-                                   const std::vector<ControllerSpec>& cs) {
+                                   const std::vector<ControllerSpec>& cs, const RobotSpec& robot) {
   r.array(v, p, true, "phases");
   std::vector<PhaseSpec> phases;
   for (std::size_t i = 0; i < v.size(); ++i) {
-    phases.push_back(read_phase(r, v[i], idx(p, i), cs));
+    phases.push_back(read_phase(r, v[i], idx(p, i), cs, robot));
     for (std::size_t j = 0; j < i; ++j)
       if (phases[j].name == phases[i].name)
         r.fail(sub(idx(p, i), "name"), "a name not used by " + idx(p, j), as_json_string(phases[i].name));
@@ -973,7 +976,7 @@ Scenario read_scenario(const Reader& r, const json& root) {
                as_json_string(s.controllers[i].id));
   }
   s.channels = read_channels(r, Reader::optional(root, "channels"), "channels", s.controllers);
-  s.phases = read_phases(r, r.required(root, "", "phases"), "phases", s.controllers);
+  s.phases = read_phases(r, r.required(root, "", "phases"), "phases", s.controllers, s.robot);
   check_target_use(r, root.at("phases"), s);
   if (const json* sc = Reader::optional(root, "schedule"))
     s.schedule = read_schedule(r, *sc, "schedule", s.controllers);
@@ -1001,10 +1004,18 @@ const PhaseSpec* Scenario::find_phase(const std::string& phase_name) const {
 int channel_width(const RobotSpec& robot, const std::string& channel) {
   if (channel == "wheels") return static_cast<int>(robot.wheels.size());
   if (channel == "joints" || channel == kJointForceChannel) return static_cast<int>(robot.links.size());
+  if (channel == kMagnetorquerChannel) return robot.magnetorquers ? 3 : 0;
   return -1;
 }
 
-std::vector<std::string> known_channels() { return {"joints", "wheels", kJointForceChannel}; }
+std::vector<std::string> known_channels() { return {"joints", "wheels", kJointForceChannel, kMagnetorquerChannel}; }
+
+bool has_spacecraft_block(const Scenario& s) {
+  if (s.environment.orbit || !s.robot.appendages.empty() || s.robot.magnetorquers) return true;
+  for (const WheelSpec& w : s.robot.wheels)
+    if (w.motor) return true;
+  return false;
+}
 
 void check_controller_types(const Scenario& scenario, const std::vector<std::string>& known_types) {
   for (std::size_t i = 0; i < scenario.controllers.size(); ++i) {

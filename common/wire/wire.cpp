@@ -182,6 +182,25 @@ template <> struct Traits<StateMsg> {
     c.contact_penetration = p.contact_penetration_m;
     c.insertion_depth = p.insertion_depth_m;
     c.screw_rotation = p.screw_rotation_rad;
+    c.has_spacecraft = p.has_spacecraft;
+    copy_to(c.orbit_quaternion, p.orbit_quaternion);
+    copy_to(c.orbit_euler_321, p.orbit_euler_321_rad);
+    copy_to(c.orbit_angular_velocity, p.orbit_angular_velocity_rad_s);
+    c.hinge_angles = seq(p.hinge_angles_rad);
+    c.hinge_rates = seq(p.hinge_rates_rad_s);
+    copy_to(c.inertia, p.inertia_kgm2);
+    copy_to(c.cm_from_base, p.cm_from_base_m);
+    copy_to(c.magnetic_field, p.magnetic_field_T);
+    copy_to(c.applied_dipole, p.applied_dipole_A_m2);
+    c.dipole_saturated = p.dipole_saturated;
+    copy_to(c.gravity_gradient_torque, p.gravity_gradient_torque_Nm);
+    copy_to(c.aerodynamic_torque, p.aerodynamic_torque_Nm);
+    copy_to(c.magnetic_torque, p.magnetic_torque_Nm);
+    c.wheel_torque_command = seq(p.wheel_torque_command_Nm);
+    c.wheel_voltage = seq(p.wheel_voltage_V);
+    c.wheel_current = seq(p.wheel_current_A);
+    c.wheel_energy = seq(p.wheel_energy_J);
+    c.wheel_voltage_saturated = seq_bool(sc, p.wheel_voltage_saturated);
   }
   static void from(const C& c, StateMsg& m) {
     PlantSnapshot& p = m.plant;
@@ -228,6 +247,25 @@ template <> struct Traits<StateMsg> {
     p.contact_penetration_m = c.contact_penetration;
     p.insertion_depth_m = c.insertion_depth;
     p.screw_rotation_rad = c.screw_rotation;
+    p.has_spacecraft = c.has_spacecraft;
+    copy_from(p.orbit_quaternion, c.orbit_quaternion);
+    copy_from(p.orbit_euler_321_rad, c.orbit_euler_321);
+    copy_from(p.orbit_angular_velocity_rad_s, c.orbit_angular_velocity);
+    p.hinge_angles_rad = vec(c.hinge_angles);
+    p.hinge_rates_rad_s = vec(c.hinge_rates);
+    copy_from(p.inertia_kgm2, c.inertia);
+    copy_from(p.cm_from_base_m, c.cm_from_base);
+    copy_from(p.magnetic_field_T, c.magnetic_field);
+    copy_from(p.applied_dipole_A_m2, c.applied_dipole);
+    p.dipole_saturated = c.dipole_saturated;
+    copy_from(p.gravity_gradient_torque_Nm, c.gravity_gradient_torque);
+    copy_from(p.aerodynamic_torque_Nm, c.aerodynamic_torque);
+    copy_from(p.magnetic_torque_Nm, c.magnetic_torque);
+    p.wheel_torque_command_Nm = vec(c.wheel_torque_command);
+    p.wheel_voltage_V = vec(c.wheel_voltage);
+    p.wheel_current_A = vec(c.wheel_current);
+    p.wheel_energy_J = vec(c.wheel_energy);
+    p.wheel_voltage_saturated = vec(c.wheel_voltage_saturated);
   }
 };
 

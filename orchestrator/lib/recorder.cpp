@@ -92,6 +92,47 @@ void target_row(std::string& r, const PlantSnapshot& p) {
   num(r, p.screw_rotation_rad);
 }
 
+/// The columns a scenario with the spacecraft block adds after those (Chapter 3, spec 03 §10).
+std::string spacecraft_columns(const RobotSpec& robot) {
+  std::string h =
+      ",orbit_qw {1},orbit_qx {1},orbit_qy {1},orbit_qz {1}"
+      ",roll_error {rad},pitch_error {rad},yaw_error {rad}"
+      ",omega_ob_x {rad/s},omega_ob_y {rad/s},omega_ob_z {rad/s}";
+  columns(h, "hinge_angle_", robot.appendages.size(), "rad");
+  columns(h, "hinge_rate_", robot.appendages.size(), "rad/s");
+  h += ",J_xx {kg m^2},J_yy {kg m^2},J_zz {kg m^2},J_xy {kg m^2},J_xz {kg m^2},J_yz {kg m^2}"
+       ",cm_x {m},cm_y {m},cm_z {m}"
+       ",B_x {T},B_y {T},B_z {T}"
+       ",dipole_x {A m^2},dipole_y {A m^2},dipole_z {A m^2},dipole_saturated {1}"
+       ",tau_gg_x {N m},tau_gg_y {N m},tau_gg_z {N m}"
+       ",tau_aero_x {N m},tau_aero_y {N m},tau_aero_z {N m}"
+       ",tau_mag_x {N m},tau_mag_y {N m},tau_mag_z {N m}";
+  const size_t m = robot.wheels.size();
+  columns(h, "wheel_torque_cmd_", m, "N m");
+  columns(h, "wheel_voltage_", m, "V");
+  columns(h, "wheel_current_", m, "A");
+  columns(h, "wheel_energy_", m, "J");
+  columns(h, "wheel_voltage_saturated_", m, "1");
+  return h;
+}
+
+void spacecraft_row(std::string& r, const PlantSnapshot& p) {
+  for (double v : p.orbit_quaternion) num(r, v);
+  for (double v : p.orbit_euler_321_rad) num(r, v);
+  for (double v : p.orbit_angular_velocity_rad_s) num(r, v);
+  for (const auto* vec : {&p.hinge_angles_rad, &p.hinge_rates_rad_s})
+    for (double v : *vec) num(r, v);
+  for (double v : p.inertia_kgm2) num(r, v);
+  for (const auto* a : {&p.cm_from_base_m, &p.magnetic_field_T, &p.applied_dipole_A_m2})
+    for (double v : *a) num(r, v);
+  r += p.dipole_saturated ? ",1" : ",0";
+  for (const auto* a : {&p.gravity_gradient_torque_Nm, &p.aerodynamic_torque_Nm, &p.magnetic_torque_Nm})
+    for (double v : *a) num(r, v);
+  for (const auto* vec : {&p.wheel_torque_command_Nm, &p.wheel_voltage_V, &p.wheel_current_A, &p.wheel_energy_J})
+    for (double v : *vec) num(r, v);
+  for (uint8_t f : p.wheel_voltage_saturated) r += f ? ",1" : ",0";
+}
+
 /// The column names of a CSV header line, and their units ("t {s}" -> "t", "s").
 void split_header(const std::string& header, std::vector<std::string>& names, std::vector<std::string>& units) {
   size_t start = 0;
@@ -193,6 +234,7 @@ std::string state_csv_row(const wire::StateMsg& state) {
   for (const auto* flags : {&p.joint_torque_saturated, &p.wheel_torque_saturated, &p.wheel_speed_saturated})
     for (uint8_t f : *flags) r += f ? ",1" : ",0";
   if (p.has_target) target_row(r, p);  // a robot alone keeps exactly the columns above
+  if (p.has_spacecraft) spacecraft_row(r, p);
   r += "\n";
   return r;
 }
@@ -255,6 +297,7 @@ Recorder::Recorder(const std::string& dir, const Scenario& scenario, bool mcap)
   events_ = open_file(dir + "/events.jsonl");
   std::string header = state_csv_header(scenario.robot);
   if (scenario.target) header.insert(header.size() - 1, kTargetColumns);
+  if (has_spacecraft_block(scenario)) header.insert(header.size() - 1, spacecraft_columns(scenario.robot));
   state_->append(header);
   std::vector<std::string> units;
   split_header(header, state_names_, units);

@@ -65,6 +65,34 @@ struct PlantSnapshot {
   double contact_penetration_m = 0;                // tip depth below the target surface (negative: a gap)
   double insertion_depth_m = 0;                    // screw: thesis h = dtheta p / (2 pi); else 0
   double screw_rotation_rad = 0;                   // screw: thesis dtheta (5.52), EE vs target about u_n
+
+  // ---- The spacecraft block (Chapter 3): an orbit frame, hinges, DC-motor wheels,
+  // magnetorquers. All zero and false unless has_spacecraft_block(scenario). Vectors "body"
+  // are in base axes; torques are about the system CM.
+  bool has_spacecraft = false;
+  /// Attitude of the base relative to the orbit frame: w, x, y, z, base frame -> orbit frame.
+  /// The thesis's q_B = [eps; eta] is [x, y, z, w] of this (its R_bo is this rotation's transpose).
+  /// Without an orbit the orbit frame is the inertial frame.
+  std::array<double, 4> orbit_quaternion{1, 0, 0, 0};
+  std::array<double, 3> orbit_euler_321_rad{};        // [roll, pitch, yaw] of R_bo (spec 03 §2)
+  std::array<double, 3> orbit_angular_velocity_rad_s{};  // omega_ob, body
+  std::vector<double> hinge_angles_rad;              // the appendages' prescribed angles
+  std::vector<double> hinge_rates_rad_s;
+  /// Inertia of the whole spacecraft about its CM, body axes: xx, yy, zz, xy, xz, yz (kg m^2).
+  std::array<double, 6> inertia_kgm2{};
+  std::array<double, 3> cm_from_base_m{};            // the system CM from the base CM, body
+  std::array<double, 3> magnetic_field_T{};          // B, body (0 without the field)
+  std::array<double, 3> applied_dipole_A_m2{};       // what the magnetorquers held over the step
+  bool dipole_saturated = false;                     // the command was scaled down to the limit
+  std::array<double, 3> gravity_gradient_torque_Nm{};  // body, at this instant
+  std::array<double, 3> aerodynamic_torque_Nm{};
+  std::array<double, 3> magnetic_torque_Nm{};          // m x B
+  // Per wheel, over the step that ended here (DC-motor wheels; zero for ideal torque drives).
+  std::vector<double> wheel_torque_command_Nm;       // what the controller asked
+  std::vector<double> wheel_voltage_V;               // armature voltage, after the saturation
+  std::vector<double> wheel_current_A;
+  std::vector<double> wheel_energy_J;                // cumulative integral of |V I| dt since t = 0
+  std::vector<uint8_t> wheel_voltage_saturated;      // 1 = at +-voltage_limit_V
 };
 
 }  // namespace ffsr

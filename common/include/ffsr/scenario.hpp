@@ -34,11 +34,64 @@ constexpr double kMaxTimeS = 1e9;
 /// dt_s at least this: t_ns counts whole nanoseconds, and a smaller step rounds to 0 ns.
 constexpr double kMinStepS = 1e-9;
 
-/// Free-floating base (thesis body 0). Inertia is about the base CM, in the base frame.
+/// One flat face of a body that the rarefied flow can strike (App. A.3): its centre from the
+/// body's CM and its outward unit normal, both in the body's frame, and its area. The plant
+/// counts a face with A max(0, n . v_hat), v_hat the flow direction in that frame.
+struct FaceSpec {
+  Vec3 centre_m{};
+  Vec3 normal{};
+  double area_m2 = 0;
+};
+
+/// Free-floating base (thesis body 0; Chapter 3's reference half B1). Inertia is about the
+/// base CM, in the base frame.
 struct BaseSpec {
   double mass_kg = 0;
   Vec3 inertia_kgm2{};        // principal moments Ixx, Iyy, Izz in the base frame
-  Vec3 joint1_from_com_m{};   // thesis 0b_0: base CM -> joint 1, base frame
+  Vec3 joint1_from_com_m{};   // thesis 0b_0: base CM -> joint 1, base frame (an arm only)
+  std::vector<FaceSpec> faces;  // aerodynamics only
+};
+
+/// The prescribed angle of a hinge: `initial` until start_s, `final` from start_s + duration_s,
+/// and between them, with tau = (t - start_s)/duration_s,
+///   "smooth": initial + (final - initial) [tau - sin(2 pi tau)/(2 pi)] (C2, at rest at both ends:
+///             spec 03 §4.1's replacement for the thesis's "linear, then curve fitted");
+///   "linear": initial + (final - initial) tau (the thesis's "proportional to time", seed L2114).
+/// Angles in [0, pi].
+struct HingeProfileSpec {
+  std::string shape = "smooth";
+  double start_s = 0;
+  double duration_s = 0;          // > 0
+  double initial_angle_rad = 0;
+  double final_angle_rad = 0;
+};
+
+/// A body on a hinge of the base whose angle is prescribed (Chapter 3's trailing half B2): the
+/// hinge's reaction on the base is part of the dynamics. At hinge angle 0 its frame is parallel
+/// to the base frame; at angle d it is turned by d about hinge_axis.
+struct AppendageSpec {
+  std::string name;
+  double mass_kg = 0;
+  Vec3 inertia_kgm2{};            // principal moments about its CM, its own frame
+  Vec3 hinge_from_base_com_m{};   // the hinge point, base frame
+  Vec3 hinge_axis{};              // unit, base frame
+  Vec3 com_from_hinge_m{};        // its CM from the hinge point at angle 0, base (= its) frame
+  HingeProfileSpec profile;
+  std::vector<FaceSpec> faces;    // aerodynamics only
+};
+
+/// The DC motor that drives a wheel (Table 3.2, seed L3498-3520) under its PI current loop
+/// (ACR, Fig. 3.5) and the +-voltage_limit_V saturation: the commanded torque is the loop's
+/// reference; the torque limit and the back-EMF speed limit arise from the motor.
+struct DcMotorSpec {
+  double resistance_ohm = 1.3;
+  double inductance_H = 0.1e-3;
+  double torque_constant_Nm_A = 0.031;     // k_mt
+  double velocity_constant_V_s = 0.031;    // k_me, V/(rad/s)
+  double damping_Nms = 0;                  // B_m
+  double voltage_limit_V = 12;
+  double current_loop_bandwidth_hz = 1000; // the ACR gains are not printed (spec 03 §5.5)
+  bool acr_anti_windup = true;
 };
 
 /// One reaction wheel, at the base CM, spinning about `axis` (unit, base frame).
@@ -49,6 +102,15 @@ struct WheelSpec {
   double transverse_inertia_kgm2 = 0;  // about any axis normal to the spin axis
   double torque_limit_Nm = 0;          // |motor torque| is clipped to this
   double speed_limit_rad_s = 0;        // torque that would drive |speed| past this is zeroed
+  /// The drive: none = an ideal torque source (Chapters 4 and 5); a DC motor otherwise (the
+  /// two limits above must then be 0: the motor's own limits hold).
+  std::optional<DcMotorSpec> motor;
+};
+
+/// Three orthogonal magnetorquers on the base (the `magnetorquers` channel: the dipole in
+/// base axes, A m^2); their torque is m x B.
+struct MagnetorquerSpec {
+  double dipole_limit_A_m2 = 0;        // |m_i| above this scales the whole dipole down; 0 = none
 };
 
 /// One arm link with the revolute joint at its proximal end (thesis link i).
@@ -65,8 +127,32 @@ struct LinkSpec {
 
 struct RobotSpec {
   BaseSpec base;
-  std::vector<WheelSpec> wheels;   // 3 in every thesis case
-  std::vector<LinkSpec> links;     // n >= 1
+  std::vector<AppendageSpec> appendages;  // hinged bodies with prescribed motion (Chapter 3)
+  std::vector<WheelSpec> wheels;   // 3 in Chapters 4 and 5, a 4-wheel pyramid in Chapter 3
+  std::vector<LinkSpec> links;     // the arm; empty: no arm (Chapter 3)
+  std::optional<MagnetorquerSpec> magnetorquers;
+};
+
+/// A circular orbit and its orbit (LVLH) frame Sigma_O: X along the velocity, Z to nadir, Y
+/// against the orbit normal (spec 03 §1). The plant simulates attitude about the system CM; the
+/// orbit enters through the frame's rotation ([0, -rate, 0] in Sigma_O) and the environment.
+/// At t = 0 Sigma_O is the inertial frame.
+struct OrbitSpec {
+  double altitude_m = 470e3;               // Table 3.3
+  double earth_radius_m = 6378.137e3;
+  double inclination_rad = 83 * 3.14159265358979323846 / 180;
+  double rate_rad_s = 0.0011;              // omega_o as printed (Table 3.3)
+  double time_since_ascending_node_s = 0;  // t_o(0)
+};
+
+/// The orbit environment, each term switchable; every term is logged as a torque.
+struct EnvironmentSpec {
+  std::optional<OrbitSpec> orbit;        // none: deep space; every term below needs an orbit
+  bool gravity_gradient = false;         // (3.11) about the system CM
+  bool aerodynamics = false;             // (3.9)-(3.10) on the bodies' faces
+  double atmospheric_density_kg_m3 = 1.14e-12;
+  bool magnetic_field = false;           // the tilted dipole (3.15); needed by magnetorquers
+  double earth_dipole_T_m3 = 7.9e15;
 };
 
 /// Initial state. The inertial origin is the system CM at t = 0 (thesis Sigma_I).
@@ -81,11 +167,23 @@ struct InitialState {
   /// true (default): the base twist is solved so that total linear and angular momentum
   /// are zero (the thesis's stationary start); the base velocities above must then be 0.
   bool zero_total_momentum = true;
+  /// "inertial" (default) or "orbit": base_attitude_rad is then the attitude of the base
+  /// relative to the orbit frame and base_angular_velocity_rad_s is omega_ob (base frame); needs
+  /// environment.orbit and zero_total_momentum false.
+  std::string attitude_reference = "inertial";
 };
 
 enum class IntegratorKind { RungeKuttaMerson, RungeKuttaFeldberg, RungeKutta3, Verlet, SemiExplicitEuler2, ExplicitEuler };
 
+/// How the plant models a spacecraft with prescribed hinges.
+enum class PlantForm {
+  Multibody,       // Simbody: every body, the hinges prescribed (the default)
+  VaryingInertia,  // the thesis's form (3.8): one rigid body with J(t) and the J' omega term,
+                   // fixed-step RK4 at fixed_step_s (or dt_s); no arm, no target
+};
+
 struct PlantConfig {
+  PlantForm form = PlantForm::Multibody;
   IntegratorKind integrator = IntegratorKind::RungeKuttaMerson;
   double accuracy = 1e-9;      // error-controlled integrators
   double fixed_step_s = 0;     // > 0: fixed step (integrators that support it); 0 = error control
@@ -231,6 +329,7 @@ struct Scenario {
   InitialState initial;
   std::optional<TargetSpec> target;  // none: the robot alone, exactly as without this key
   PlantConfig plant;
+  EnvironmentSpec environment;
   std::vector<ControllerSpec> controllers;
   std::map<std::string, ChannelSpec> channels;
   std::vector<PhaseSpec> phases;     // phases[0] is the first
@@ -241,8 +340,15 @@ struct Scenario {
   const PhaseSpec* find_phase(const std::string& name) const;
 };
 
-/// Channel names the plant knows, with the number of values each carries.
+/// Channel names the plant knows, with the number of values each carries: joints and
+/// joint_force n, wheels the wheel count, magnetorquers 3 (0 without magnetorquers). A channel
+/// of width 0 is not the plant's: a phase leaves it out.
 int channel_width(const RobotSpec& robot, const std::string& channel);  // -1 if unknown
+/// The magnetorquers' channel: the commanded dipole, base axes, A m^2.
+inline const char* const kMagnetorquerChannel = "magnetorquers";
+/// True if the scenario describes a Chapter 3 spacecraft: an orbit, a hinge, a motor-driven
+/// wheel or magnetorquers. Its state then carries the spacecraft block (plant_state.hpp).
+bool has_spacecraft_block(const Scenario& scenario);
 /// The joint-torque channel of a separate force controller (the force loop of a hybrid
 /// motion/force law, the design card's "force" role): the plant applies joints + joint_force,
 /// limited together. A phase may leave it out; it is then zero (kUnassignedZero).
