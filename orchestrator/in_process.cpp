@@ -128,6 +128,7 @@ int run_in_process(const Scenario& scenario, const std::string& scenario_path, c
     }
     const wire::Assignment next = assignment_for(d.next, k + 1);
     plant.set_torques(applied_joint_torques(torques), torques["wheels"]);
+    plant.set_dipole(torques[kMagnetorquerChannel]);
     try {
       plant.advance_to(step_time_s(k + 1, scenario.dt_s));
     } catch (const std::exception& e) {

@@ -25,6 +25,9 @@
 
 #include "plant_model.hpp"
 
+#include "environment.hpp"
+#include "varying_inertia.hpp"
+#include "ffsr/deploying.hpp"
 #include "ffsr/protocol.hpp"
 
 #include <Eigen/Dense>
@@ -194,6 +197,101 @@ class ContactForceImpl : public SimTK::Force::Custom::Implementation {
   mutable SimTK::ZIndex z_;
 };
 
+/// A hinge whose angle follows the scenario's profile: a prescribed motion, so the reaction
+/// that drives it acts on the base (and its work is what changes the energy).
+class PrescribedHinge : public SimTK::Motion::Custom::Implementation {
+ public:
+  explicit PrescribedHinge(const HingeProfileSpec& profile) : p_(profile) {}
+  SimTK::Motion::Level getLevel(const SimTK::State&) const override { return SimTK::Motion::Position; }
+  void calcPrescribedPosition(const SimTK::State& s, int, SimTK::Real* q) const override {
+    q[0] = environment::hinge_profile(p_, s.getTime()).angle;
+  }
+  void calcPrescribedPositionDot(const SimTK::State& s, int, SimTK::Real* qdot) const override {
+    qdot[0] = environment::hinge_profile(p_, s.getTime()).rate;
+  }
+  void calcPrescribedPositionDotDot(const SimTK::State& s, int, SimTK::Real* qdotdot) const override {
+    qdotdot[0] = environment::hinge_profile(p_, s.getTime()).acceleration;
+  }
+
+ private:
+  HingeProfileSpec p_;
+};
+
+Eigen::Vector3d to_eigen(const SimTK::Vec3& v) { return {v[0], v[1], v[2]}; }
+SimTK::Vec3 to_simtk(const Eigen::Vector3d& v) { return SimTK::Vec3(v[0], v[1], v[2]); }
+Eigen::Matrix3d to_eigen(const SimTK::Mat33& m) {
+  Eigen::Matrix3d e;
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) e(r, c) = m(r, c);
+  return e;
+}
+
+/// The orbit environment on every body (environment.hpp), and the magnetorquers' m x B on the
+/// base. The dipole is a discrete state variable held over a step, like the motor torques.
+class EnvironmentForceImpl : public SimTK::Force::Custom::Implementation {
+ public:
+  EnvironmentForceImpl(const SimTK::GeneralForceSubsystem& forces, const SimTK::SimbodyMatterSubsystem& matter,
+                       const SimTK::MobilizedBody& base, const EnvironmentSpec& env,
+                       std::vector<const std::vector<FaceSpec>*> faces)
+      : forces_(forces), matter_(matter), base_(base), env_(env), faces_(std::move(faces)) {}
+
+  void realizeTopology(SimTK::State& state) const override {
+    dipole_ = state.allocateDiscreteVariable(forces_.getMySubsystemIndex(), SimTK::Stage::Dynamics,
+                                             new SimTK::Value<SimTK::Vec3>(SimTK::Vec3(0)));
+  }
+  void set_dipole(SimTK::State& state, const SimTK::Vec3& m) const {
+    SimTK::Value<SimTK::Vec3>::updDowncast(state.updDiscreteVariable(forces_.getMySubsystemIndex(), dipole_)) = m;
+  }
+  SimTK::Vec3 dipole(const SimTK::State& state) const {
+    return SimTK::Value<SimTK::Vec3>::downcast(state.getDiscreteVariable(forces_.getMySubsystemIndex(), dipole_));
+  }
+
+  /// The loads at a state (Stage::Position), and the field.
+  environment::Loads eval(const SimTK::State& s) const {
+    const SimTK::Vec3 c = matter_.calcSystemMassCenterLocationInGround(s);
+    std::vector<environment::BodyPose>& poses = poses_;
+    poses.resize(static_cast<std::size_t>(matter_.getNumBodies() - 1));
+    for (int b = 1; b < matter_.getNumBodies(); ++b) {
+      const SimTK::MobilizedBody& mb = matter_.getMobilizedBody(SimTK::MobilizedBodyIndex(b));
+      const SimTK::MassProperties& M = mb.getBodyMassProperties(s);
+      environment::BodyPose& p = poses[static_cast<std::size_t>(b - 1)];
+      p.R_GB = to_eigen(mb.getBodyRotation(s).asMat33());
+      p.cm_from_system_cm = to_eigen(mb.findStationLocationInGround(s, M.getMassCenter()) - c);
+      p.mass = M.getMass();
+      p.central_inertia = to_eigen(M.calcCentralInertia().reexpress(~mb.getBodyRotation(s)).toMat33());
+      p.faces = faces_[static_cast<std::size_t>(b)];
+    }
+    return environment::loads(env_, s.getTime(), poses);
+  }
+  SimTK::Vec3 magnetic_torque(const SimTK::State& s) const {
+    const SimTK::Vec3 B = to_simtk(environment::magnetic_field_inertial(env_, s.getTime()));
+    return SimTK::cross(base_.getBodyRotation(s) * dipole(s), B);
+  }
+
+  void calcForce(const SimTK::State& s, SimTK::Vector_<SimTK::SpatialVec>& body_forces, SimTK::Vector_<SimTK::Vec3>&,
+                 SimTK::Vector&) const override {
+    const environment::Loads loads = eval(s);
+    for (int b = 1; b < matter_.getNumBodies(); ++b) {
+      const SimTK::MobilizedBody& mb = matter_.getMobilizedBody(SimTK::MobilizedBodyIndex(b));
+      const environment::BodyLoad& l = loads.body[static_cast<std::size_t>(b - 1)];
+      mb.applyForceToBodyPoint(s, mb.getBodyMassProperties(s).getMassCenter(), to_simtk(l.force), body_forces);
+      mb.applyBodyTorque(s, to_simtk(l.torque), body_forces);
+    }
+    base_.applyBodyTorque(s, magnetic_torque(s), body_forces);
+  }
+  SimTK::Real calcPotentialEnergy(const SimTK::State&) const override { return 0; }
+  bool dependsOnlyOnPositions() const override { return true; }
+
+ private:
+  const SimTK::GeneralForceSubsystem& forces_;
+  const SimTK::SimbodyMatterSubsystem& matter_;
+  SimTK::MobilizedBody base_;
+  EnvironmentSpec env_;
+  std::vector<const std::vector<FaceSpec>*> faces_;  // by MobilizedBodyIndex (0: ground)
+  mutable SimTK::DiscreteVariableIndex dipole_;
+  mutable std::vector<environment::BodyPose> poses_;
+};
+
 /// What the last link carries after the rigid connection: the target's mass properties in the
 /// link frame, and where the target frame sits on the link.
 struct Payload {
@@ -215,9 +313,11 @@ struct World {
   std::unique_ptr<SimTK::HuntCrossleyForce> hunt_crossley;
 
   SimTK::MobilizedBody::Free base;
+  std::vector<SimTK::MobilizedBody::Pin> appendages;  // prescribed hinges
   std::vector<SimTK::MobilizedBody::Pin> wheels;
   std::vector<SimTK::MobilizedBody::Pin> links;
   SimTK::Vec3 ee_station;  // on the last link: a_n + b_n, link frame
+  const EnvironmentForceImpl* environment = nullptr;  // with an orbit (owned by the force subsystem)
 
   // The target: its own free body before the weld, part of the last link after it.
   const TargetSpec* target_spec = nullptr;
@@ -227,7 +327,8 @@ struct World {
   bool merged = false;
   SimTK::Transform X_LT;   // merged: the target frame in the last link's frame
 
-  World(const RobotSpec& robot, const TargetSpec* target, const Payload* payload, const Vec3& disturbance);
+  World(const RobotSpec& robot, const TargetSpec* target, const Payload* payload, const Vec3& disturbance,
+        const EnvironmentSpec& environment);
 
   const SimTK::MobilizedBody::Pin& last() const { return links.back(); }
   SimTK::Transform target_transform(const SimTK::State& s) const {
@@ -243,7 +344,8 @@ struct World {
   ContactEval contact_eval(const SimTK::State& s) const;
 };
 
-World::World(const RobotSpec& robot, const TargetSpec* target_spec_in, const Payload* payload, const Vec3& disturbance) {
+World::World(const RobotSpec& robot, const TargetSpec* target_spec_in, const Payload* payload, const Vec3& disturbance,
+             const EnvironmentSpec& env) {
   // No Force::Gravity: the robot is in free fall (thesis assumption 5, zero potential energy).
 
   // ---- Base (body 0): Free mobilizer from Ground; body frame origin at the base CM, so
@@ -264,6 +366,22 @@ World::World(const RobotSpec& robot, const TargetSpec* target_spec_in, const Pay
   const SimTK::Body::Rigid base_body(
       SimTK::MassProperties(base_mass, SimTK::Vec3(0), SimTK::Inertia(to_vec3(b.inertia_kgm2))));
   base = SimTK::MobilizedBody::Free(matter.Ground(), SimTK::Transform(), base_body, SimTK::Transform());
+
+  // ---- Appendages (Chapter 3's trailing half): a Pin at the hinge point whose F and M frames
+  // carry the same rotation R with Z along the hinge axis (so at angle 0 the appendage frame
+  // is the base frame), the body origin at the hinge point, its angle prescribed.
+  for (std::size_t k = 0; k < robot.appendages.size(); ++k) {
+    const AppendageSpec& as = robot.appendages[k];
+    const std::string what = "robot.appendages[" + std::to_string(k) + "]";
+    if (!(as.mass_kg > 0)) throw std::invalid_argument(what + ".mass_kg: expected > 0");
+    const SimTK::Rotation R = z_onto(as.hinge_axis, what + ".hinge_axis");
+    const SimTK::Vec3 c = to_vec3(as.com_from_hinge_m);
+    const SimTK::Inertia I_hinge = SimTK::Inertia(to_vec3(as.inertia_kgm2)).shiftFromMassCenter(c, as.mass_kg);
+    const SimTK::Body::Rigid body(SimTK::MassProperties(as.mass_kg, c, I_hinge));
+    appendages.emplace_back(base, SimTK::Transform(R, to_vec3(as.hinge_from_base_com_m)), body,
+                            SimTK::Transform(R, SimTK::Vec3(0)));
+    SimTK::Motion::Custom(appendages.back(), new PrescribedHinge(as.profile));
+  }
 
   // ---- Reaction wheels: each a Pin on the base at the base CM. The inboard frame F (on
   // the base) has its Z along the spin axis; the outboard frame M is the wheel body frame
@@ -348,6 +466,15 @@ World::World(const RobotSpec& robot, const TargetSpec* target_spec_in, const Pay
   }
   if (disturbance[0] != 0 || disturbance[1] != 0 || disturbance[2] != 0)
     SimTK::Force::ConstantTorque(forces, base, to_vec3(disturbance));  // (thesis §5.5 item 5), ground frame
+  if (env.orbit) {
+    std::vector<const std::vector<FaceSpec>*> faces(static_cast<std::size_t>(matter.getNumBodies()), nullptr);
+    faces[base.getMobilizedBodyIndex()] = &robot.base.faces;
+    for (std::size_t k = 0; k < appendages.size(); ++k)
+      faces[appendages[k].getMobilizedBodyIndex()] = &robot.appendages[k].faces;
+    auto* impl = new EnvironmentForceImpl(forces, matter, base, env, std::move(faces));
+    environment = impl;
+    SimTK::Force::Custom(forces, impl);  // the force subsystem owns impl
+  }
 
   system.realizeTopology();
 }
@@ -391,8 +518,20 @@ struct PlantModel::Impl {
   struct Applied {
     std::vector<double> joint_torque, wheel_torque;
     std::vector<uint8_t> joint_sat, wheel_sat, wheel_speed_sat;
+    // The spacecraft block: the wheels' commands and drives, the magnetorquers.
+    std::vector<double> wheel_command, wheel_voltage, wheel_current, wheel_energy;
+    std::vector<uint8_t> wheel_voltage_sat;
+    std::array<double, 3> dipole{};
+    bool dipole_sat = false;
   };
   Applied pending, applied;
+  // The DC-motor drives (index = wheel; none for an ideal torque drive) and their states.
+  std::vector<std::optional<deploying::DcMotorDrive>> drives;
+  std::vector<deploying::DcMotorState> drive_state;
+  std::vector<double> energy;  // cumulative electrical energy per wheel, J
+  bool has_drives = false;
+  // The thesis's one-body form (plant.form varying_inertia) instead of the multibody.
+  std::unique_ptr<VaryingInertiaBody> thesis;
   // The screw's insertion and rotation at the weld (they stop there).
   double frozen_insertion = 0, frozen_rotation = 0;
   double latch_held_s = -1;  // time the armed latch has been inside its envelope; < 0: not
@@ -403,21 +542,55 @@ struct PlantModel::Impl {
   void set_motor_forces(SimTK::State& state, const std::vector<double>& joint_torque,
                         const std::vector<double>& wheel_torque) const;
   void start_integrator(const SimTK::State& state);
+  /// Steps every DC-motor drive over h at these wheel speeds; its torque goes to
+  /// pending.wheel_torque (`first`: the first substep of a step resets the flags).
+  void step_drives(double h, const std::vector<double>& wheel_speed, bool first);
+  /// The applied inputs of the spacecraft block: the drives and the magnetorquers over the step.
+  void spacecraft_inputs(PlantSnapshot& s) const;
 };
 
 PlantModel::Impl::Impl(const Scenario& sc) : scenario(sc) {
-  if (scenario.robot.links.empty()) throw std::invalid_argument("robot.links: expected at least one link");
-  world = std::make_unique<World>(scenario.robot, scenario.target ? &*scenario.target : nullptr, nullptr,
-                                  scenario.plant.base_disturbance_torque_Nm);
-  start_integrator(initial_state(scenario.initial));
+  const RobotSpec& robot = scenario.robot;
+  if (robot.links.empty() && scenario.target) throw std::invalid_argument("target: expected an arm (robot.links)");
+  for (const WheelSpec& ws : robot.wheels) {
+    if (ws.motor) {
+      deploying::DcMotorParams p;
+      p.resistance_ohm = ws.motor->resistance_ohm;
+      p.inductance_H = ws.motor->inductance_H;
+      p.torque_constant_Nm_A = ws.motor->torque_constant_Nm_A;
+      p.velocity_constant_V_s = ws.motor->velocity_constant_V_s;
+      p.damping_Nms = ws.motor->damping_Nms;
+      p.voltage_limit_V = ws.motor->voltage_limit_V;
+      p.current_loop_bandwidth_hz = ws.motor->current_loop_bandwidth_hz;
+      p.acr_anti_windup = ws.motor->acr_anti_windup;
+      drives.emplace_back(deploying::DcMotorDrive(p));
+      has_drives = true;
+    } else {
+      drives.emplace_back();
+    }
+  }
+  drive_state.assign(robot.wheels.size(), deploying::DcMotorState{});
+  energy.assign(robot.wheels.size(), 0.0);
+  if (scenario.plant.form == PlantForm::VaryingInertia) {
+    thesis = std::make_unique<VaryingInertiaBody>(scenario);
+  } else {
+    world = std::make_unique<World>(robot, scenario.target ? &*scenario.target : nullptr, nullptr,
+                                    scenario.plant.base_disturbance_torque_Nm, scenario.environment);
+    start_integrator(initial_state(scenario.initial));
+  }
 
-  const std::size_t n = world->links.size(), w = world->wheels.size();
+  const std::size_t n = robot.links.size(), w = robot.wheels.size();
   for (Applied* a : {&pending, &applied}) {
     a->joint_torque.assign(n, 0.0);
     a->wheel_torque.assign(w, 0.0);
     a->joint_sat.assign(n, 0);
     a->wheel_sat.assign(w, 0);
     a->wheel_speed_sat.assign(w, 0);
+    a->wheel_command.assign(w, 0.0);
+    a->wheel_voltage.assign(w, 0.0);
+    a->wheel_current.assign(w, 0.0);
+    a->wheel_energy.assign(w, 0.0);
+    a->wheel_voltage_sat.assign(w, 0);
   }
 }
 
@@ -440,11 +613,14 @@ SimTK::State PlantModel::Impl::initial_state(const InitialState& init) {
   SimTK::State state = m.system.getDefaultState();
 
   // ---- Configuration. The base position is found below; wheel angles start at zero.
+  // With attitude_reference "orbit" the Euler angles are those of the base relative to the
+  // orbit frame, which is the inertial frame at t = 0.
   const SimTK::Rotation R_GB = base_attitude(init.base_attitude_rad, init.euler_sequence);
   m.base.setQToFitRotation(state, R_GB);
   m.base.setQToFitTranslation(state, SimTK::Vec3(0));
   for (std::size_t i = 0; i < m.links.size(); ++i) m.links[i].setAngle(state, init.joint_angles_rad[i]);
   for (auto& wheel : m.wheels) wheel.setAngle(state, 0.0);
+  if (!m.appendages.empty()) m.system.prescribe(state);  // the hinges at their angle of t = 0
 
   if (m.target_body) {
     place_target(state);
@@ -500,11 +676,22 @@ SimTK::State PlantModel::Impl::initial_state(const InitialState& init) {
     SimTK::Vec6 u_base;
     for (int c = 0; c < 6; ++c) u_base[c] = x(c);
     m.base.setU(state, u_base);
+  } else if (has_spacecraft_block(scenario)) {
+    // The scenario gives ω_0 (or, relative to the orbit frame, ω_ob) in the base frame. The
+    // base velocity is chosen so that the system CM moves at base_linear_velocity_m_s.
+    SimTK::Vec3 w_G = R_GB * to_vec3(init.base_angular_velocity_rad_s);
+    if (init.attitude_reference == "orbit") w_G += to_simtk(environment::orbit_rate_inertial(scenario.environment));
+    m.base.setUToFitAngularVelocity(state, w_G);
+    if (!m.appendages.empty()) m.system.prescribe(state);
+    m.system.realize(state, SimTK::Stage::Velocity);
+    const SimTK::Vec3 v_cm = m.matter.calcSystemMassCenterVelocityInGround(state);
+    m.base.setUToFitLinearVelocity(state, to_vec3(init.base_linear_velocity_m_s) - v_cm);
   } else {
     // The scenario gives ω_0 in the base frame; the Free mobilizer wants it in Ground.
     m.base.setUToFitAngularVelocity(state, R_GB * to_vec3(init.base_angular_velocity_rad_s));
     m.base.setUToFitLinearVelocity(state, to_vec3(init.base_linear_velocity_m_s));
   }
+  if (!m.appendages.empty()) m.system.prescribe(state);
 
   // Zero motor torques until the first set_torques().
   set_motor_forces(state, std::vector<double>(m.links.size(), 0.0), std::vector<double>(m.wheels.size(), 0.0));
@@ -567,9 +754,11 @@ uint8_t at_limit(double tau, double limit) { return limit > 0 && std::abs(tau) >
 
 void PlantModel::set_torques(const std::vector<double>& joint_torque_Nm, const std::vector<double>& wheel_torque_Nm) {
   Impl& m = *impl_;
+  check_size(joint_torque_Nm, m.scenario.robot.links.size(), "joint torques");
+  check_size(wheel_torque_Nm, m.scenario.robot.wheels.size(), "wheel torques");
+  m.pending.wheel_command = wheel_torque_Nm;
+  if (m.thesis) return;  // the drives act in advance_to()
   const World& w = *m.world;
-  check_size(joint_torque_Nm, w.links.size(), "joint torques");
-  check_size(wheel_torque_Nm, w.wheels.size(), "wheel torques");
 
   // Changes go to the integrator's advanced state (= its current state, no interpolation).
   // The DiscreteForces variable invalidates Stage::Dynamics, so the next step recomputes
@@ -586,6 +775,7 @@ void PlantModel::set_torques(const std::vector<double>& joint_torque_Nm, const s
   }
 
   for (std::size_t k = 0; k < w.wheels.size(); ++k) {
+    if (m.drives[k]) continue;  // a DC motor's torque is the drive's, in advance_to()
     double tau = wheel_torque_Nm[k];
     const WheelSpec& ws = m.scenario.robot.wheels[k];
     p.wheel_speed_sat[k] = 0;
@@ -603,12 +793,32 @@ void PlantModel::set_torques(const std::vector<double>& joint_torque_Nm, const s
   m.set_motor_forces(state, p.joint_torque, p.wheel_torque);
 }
 
-void PlantModel::advance_to(double t_s) {
+void PlantModel::set_dipole(const std::vector<double>& dipole_A_m2) {
   Impl& m = *impl_;
-  SimTK::Integrator& integ = *m.integrator;
-  if (!(t_s > integ.getTime()))
-    throw std::invalid_argument("advance_to: time " + std::to_string(t_s) + " is not after the current time " +
-                                std::to_string(integ.getTime()));
+  const auto& spec = m.scenario.robot.magnetorquers;
+  check_size(dipole_A_m2, spec ? 3 : 0, "magnetorquer dipole");
+  if (!spec) return;
+  // The limit scales the whole dipole, so its direction (and the torque's, normal to B) stays.
+  double largest = 0;
+  for (double v : dipole_A_m2) largest = std::max(largest, std::abs(v));
+  const double limit = spec->dipole_limit_A_m2;
+  const double scale = limit > 0 && largest > limit ? limit / largest : 1.0;
+  for (int i = 0; i < 3; ++i) m.pending.dipole[i] = scale * dipole_A_m2[i];
+  m.pending.dipole_sat = scale < 1.0 || (limit > 0 && largest >= limit * (1 - 1e-9));
+  if (m.thesis) return;
+  if (m.world->environment)
+    m.world->environment->set_dipole(m.integrator->updAdvancedState(),
+                                     SimTK::Vec3(m.pending.dipole[0], m.pending.dipole[1], m.pending.dipole[2]));
+}
+
+namespace {
+
+/// The DC-motor drives are stepped at most this far apart (the reference simulation's plant
+/// step, docs/results-chapter3.md): each substep holds the drive's torque at the wheel speed of
+/// its start, so the back-EMF follows the wheel within a step.
+constexpr double kDriveSubstepS = 0.01;
+
+void step_integrator_to(SimTK::Integrator& integ, double t_s) {
   // stepTo() may return early without reaching t (right after initialize() it returns
   // StartOfContinuousInterval without advancing; it can also return ReachedStepLimit), so
   // loop until the integrator is really at t. Failures are thrown by stepTo() itself.
@@ -617,10 +827,67 @@ void PlantModel::advance_to(double t_s) {
     if (status == SimTK::Integrator::EndOfSimulation)
       throw std::runtime_error("plant integrator ended the simulation at t = " + std::to_string(integ.getTime()));
   }
+}
+
+}  // namespace
+
+void PlantModel::Impl::step_drives(double h, const std::vector<double>& wheel_speed, bool first) {
+  for (std::size_t k = 0; k < drives.size(); ++k) {
+    if (!drives[k]) continue;
+    const deploying::DcMotorOutput out = drives[k]->step(drive_state[k], pending.wheel_command[k], wheel_speed[k], h);
+    energy[k] += std::abs(out.power_W()) * h;
+    pending.wheel_torque[k] = out.torque_Nm;
+    pending.wheel_voltage[k] = out.voltage_V;
+    pending.wheel_current[k] = out.current_A;
+    pending.wheel_energy[k] = energy[k];
+    // The drive could not follow its command: at the voltage limit. Past the no-load speed's
+    // 90 % with the command driving the wheel on, that limit is the back-EMF speed limit.
+    const uint8_t sat = out.saturated ? 1 : 0;
+    const double no_load = drives[k]->params().no_load_speed_rad_s();
+    const bool speed = out.saturated && pending.wheel_command[k] * wheel_speed[k] > 0 &&
+                       std::abs(wheel_speed[k]) >= 0.9 * no_load;
+    pending.wheel_voltage_sat[k] = first ? sat : std::max(pending.wheel_voltage_sat[k], sat);
+    pending.wheel_sat[k] = pending.wheel_voltage_sat[k];
+    pending.wheel_speed_sat[k] = first ? speed : std::max<uint8_t>(pending.wheel_speed_sat[k], speed);
+  }
+}
+
+void PlantModel::advance_to(double t_s) {
+  Impl& m = *impl_;
+  const double now = time_s();
+  if (!(t_s > now))
+    throw std::invalid_argument("advance_to: time " + std::to_string(t_s) + " is not after the current time " +
+                                std::to_string(now));
+  if (m.thesis) {
+    const int n = m.has_drives ? std::max(1, static_cast<int>(std::ceil((t_s - now) / kDriveSubstepS - 1e-9))) : 1;
+    for (int i = 1; i <= n; ++i) {
+      const double t_i = i == n ? t_s : now + i * (t_s - now) / n;
+      if (m.has_drives) m.step_drives(t_i - m.thesis->time_s(), m.thesis->wheel_speeds(), i == 1);
+      m.thesis->set_inputs(m.pending.wheel_torque, m.pending.dipole);
+      m.thesis->advance_to(t_i);
+    }
+    m.applied = m.pending;
+    return;
+  }
+  SimTK::Integrator& integ = *m.integrator;
+  if (!m.has_drives) {
+    step_integrator_to(integ, t_s);
+  } else {
+    const int n = std::max(1, static_cast<int>(std::ceil((t_s - now) / kDriveSubstepS - 1e-9)));
+    for (int i = 1; i <= n; ++i) {
+      const double t_i = i == n ? t_s : now + i * (t_s - now) / n;
+      SimTK::State& state = integ.updAdvancedState();
+      std::vector<double> speed(m.world->wheels.size());
+      for (std::size_t k = 0; k < speed.size(); ++k) speed[k] = m.world->wheels[k].getRate(state);
+      m.step_drives(t_i - state.getTime(), speed, i == 1);
+      m.set_motor_forces(state, m.pending.joint_torque, m.pending.wheel_torque);
+      step_integrator_to(integ, t_i);
+    }
+  }
   m.applied = m.pending;
 }
 
-double PlantModel::time_s() const { return impl_->integrator->getTime(); }
+double PlantModel::time_s() const { return impl_->thesis ? impl_->thesis->time_s() : impl_->integrator->getTime(); }
 
 // Only what a step changes: time, the continuous state y = (q, u, z), the held torques (the
 // one discrete state variable, the motor forces, is rebuilt from them) and the latch count.
@@ -631,30 +898,54 @@ struct PlantModel::Checkpoint {
   SimTK::Vector y;
   Impl::Applied pending, applied;
   double latch_held_s;
+  std::vector<deploying::DcMotorState> drive_state;
+  std::vector<double> energy;
+  std::shared_ptr<const VaryingInertiaBody> thesis;  // the thesis form: the whole body
 };
 
 std::shared_ptr<const PlantModel::Checkpoint> PlantModel::checkpoint() const {
   const Impl& m = *impl_;
+  if (m.thesis)
+    return std::make_shared<const Checkpoint>(Checkpoint{nullptr, m.thesis->time_s(), SimTK::Vector(), m.pending, m.applied,
+                                                         m.latch_held_s, m.drive_state, m.energy,
+                                                         std::make_shared<const VaryingInertiaBody>(*m.thesis)});
   const SimTK::State& s = m.integrator->getState();
-  return std::make_shared<const Checkpoint>(Checkpoint{m.world.get(), s.getTime(), s.getY(), m.pending, m.applied, m.latch_held_s});
+  return std::make_shared<const Checkpoint>(Checkpoint{m.world.get(), s.getTime(), s.getY(), m.pending, m.applied,
+                                                       m.latch_held_s, m.drive_state, m.energy, nullptr});
 }
 
 void PlantModel::restore(const Checkpoint& c) {
   Impl& m = *impl_;
+  m.pending = c.pending;
+  m.applied = c.applied;
+  m.latch_held_s = c.latch_held_s;
+  m.drive_state = c.drive_state;
+  m.energy = c.energy;
+  if (m.thesis) {
+    *m.thesis = *c.thesis;
+    return;
+  }
   if (c.world != m.world.get()) throw std::logic_error("PlantModel::restore: the multibody was rebuilt since the checkpoint");
   SimTK::State state = m.integrator->getState();
   state.setTime(c.t);
   state.updY() = c.y;
-  m.pending = c.pending;
-  m.applied = c.applied;
-  m.latch_held_s = c.latch_held_s;
   m.set_motor_forces(state, m.pending.joint_torque, m.pending.wheel_torque);
+  if (m.world->environment)
+    m.world->environment->set_dipole(state, SimTK::Vec3(m.pending.dipole[0], m.pending.dipole[1], m.pending.dipole[2]));
   m.world->system.realize(state, SimTK::Stage::Velocity);
   m.integrator->initialize(state);
 }
 
 PlantSnapshot PlantModel::snapshot() const {
   const Impl& m = *impl_;
+  if (m.thesis) {
+    PlantSnapshot s = m.thesis->snapshot();
+    s.applied_wheel_torque_Nm = m.applied.wheel_torque;
+    s.wheel_torque_saturated = m.applied.wheel_sat;
+    s.wheel_speed_saturated = m.applied.wheel_speed_sat;
+    m.spacecraft_inputs(s);
+    return s;
+  }
   const World& w = *m.world;
   const SimTK::State& state = m.integrator->getState();
   // Realizing only fills the state's cache; it leaves the trajectory untouched.
@@ -679,11 +970,13 @@ PlantSnapshot PlantModel::snapshot() const {
     s.wheel_speeds_rad_s.push_back(wheel.getRate(state));
   }
 
-  const SimTK::MobilizedBody::Pin& last = w.last();
-  s.end_effector_position_m = to_array(last.findStationLocationInGround(state, w.ee_station));
-  s.end_effector_velocity_m_s = to_array(last.findStationVelocityInGround(state, w.ee_station));
-  s.end_effector_quaternion = to_quaternion(last.getBodyRotation(state));
-  s.end_effector_angular_velocity_rad_s = to_array(last.getBodyAngularVelocity(state));
+  if (!w.links.empty()) {
+    const SimTK::MobilizedBody::Pin& last = w.last();
+    s.end_effector_position_m = to_array(last.findStationLocationInGround(state, w.ee_station));
+    s.end_effector_velocity_m_s = to_array(last.findStationVelocityInGround(state, w.ee_station));
+    s.end_effector_quaternion = to_quaternion(last.getBodyRotation(state));
+    s.end_effector_angular_velocity_rad_s = to_array(last.getBodyAngularVelocity(state));
+  }
 
   const SimTK::SpatialVec h = w.matter.calcSystemMomentumAboutGroundOrigin(state);
   s.angular_momentum_Nms = to_array(h[0]);
@@ -710,7 +1003,7 @@ PlantSnapshot PlantModel::snapshot() const {
   s.wheel_torque_saturated = m.applied.wheel_sat;
   s.wheel_speed_saturated = m.applied.wheel_speed_sat;
 
-  {
+  if (!w.links.empty()) {
     // Joint 1's reaction (thesis T~_B), which includes the joint-1 motor torque, on a copy
     // so that the integrator's state is not touched: Simbody reports the force on link 1 at
     // its M frame origin (joint 1); the base feels the opposite, moved to the base CM.
@@ -721,6 +1014,45 @@ PlantSnapshot PlantModel::snapshot() const {
     const SimTK::Vec3 c0 = w.base.getBodyOriginLocation(copy);
     s.arm_on_base_force_N = to_array(-on_link1[1]);
     s.arm_on_base_torque_Nm = to_array(-(on_link1[0] + SimTK::cross(joint1 - c0, on_link1[1])));
+  }
+
+  if (has_spacecraft_block(m.scenario)) {
+    s.has_spacecraft = true;
+    const EnvironmentSpec& env = m.scenario.environment;
+    const Eigen::Matrix3d R_GB = to_eigen(w.base.getBodyRotation(state).asMat33());
+    const Eigen::Matrix3d R_OB = environment::orbit_to_inertial(env, state.getTime()).transpose() * R_GB;
+    const SimTK::Quaternion q_OB = SimTK::Rotation(SimTK::Mat33(R_OB(0, 0), R_OB(0, 1), R_OB(0, 2), R_OB(1, 0), R_OB(1, 1),
+                                                                R_OB(1, 2), R_OB(2, 0), R_OB(2, 1), R_OB(2, 2)),
+                                                   true)
+                                       .convertRotationToQuaternion();
+    s.orbit_quaternion = {q_OB[0], q_OB[1], q_OB[2], q_OB[3]};
+    const Eigen::Vector3d euler = deploying::euler_321_from_rotation(R_OB.transpose());
+    s.orbit_euler_321_rad = {euler[0], euler[1], euler[2]};
+    // omega_ob = omega - R_bo o_omega_io (3.1), in body axes.
+    const Eigen::Vector3d w_b = R_GB.transpose() * to_eigen(w.base.getBodyAngularVelocity(state));
+    const Eigen::Vector3d w_ob = w_b - R_GB.transpose() * environment::orbit_rate_inertial(env);
+    s.orbit_angular_velocity_rad_s = {w_ob[0], w_ob[1], w_ob[2]};
+    for (const auto& hinge : w.appendages) {
+      s.hinge_angles_rad.push_back(hinge.getAngle(state));
+      s.hinge_rates_rad_s.push_back(hinge.getRate(state));
+    }
+    const Eigen::Matrix3d J = R_GB.transpose() * to_eigen(w.matter.calcSystemCentralInertiaInGround(state).toMat33()) * R_GB;
+    s.inertia_kgm2 = {J(0, 0), J(1, 1), J(2, 2), J(0, 1), J(0, 2), J(1, 2)};
+    const Eigen::Vector3d cm =
+        R_GB.transpose() * to_eigen(w.matter.calcSystemMassCenterLocationInGround(state) - w.base.getBodyOriginLocation(state));
+    s.cm_from_base_m = {cm[0], cm[1], cm[2]};
+    const Eigen::Vector3d B = R_GB.transpose() * environment::magnetic_field_inertial(env, state.getTime());
+    s.magnetic_field_T = {B[0], B[1], B[2]};
+    if (w.environment) {
+      const environment::Loads loads = w.environment->eval(state);
+      const Eigen::Vector3d gg = R_GB.transpose() * loads.gravity_gradient, aero = R_GB.transpose() * loads.aerodynamic;
+      s.gravity_gradient_torque_Nm = {gg[0], gg[1], gg[2]};
+      s.aerodynamic_torque_Nm = {aero[0], aero[1], aero[2]};
+      const Eigen::Vector3d tau_m =
+          Eigen::Vector3d(m.applied.dipole[0], m.applied.dipole[1], m.applied.dipole[2]).cross(B);
+      s.magnetic_torque_Nm = {tau_m[0], tau_m[1], tau_m[2]};
+    }
+    m.spacecraft_inputs(s);
   }
 
   if (w.target_spec) {
@@ -741,7 +1073,7 @@ PlantSnapshot PlantModel::snapshot() const {
     if (w.merged) {
       // No contact force once welded; the geometry is frozen where the weld found it.
       const SimTK::Vec3 n_G = X_GT.R() * to_vec3(t.surface_normal);
-      s.contact_penetration_m = -SimTK::dot(n_G, last.findStationLocationInGround(state, w.ee_station) -
+      s.contact_penetration_m = -SimTK::dot(n_G, w.last().findStationLocationInGround(state, w.ee_station) -
                                                      X_GT * to_vec3(t.grapple_point_m));
       s.insertion_depth_m = m.frozen_insertion;
       s.screw_rotation_rad = m.frozen_rotation;
@@ -759,9 +1091,34 @@ PlantSnapshot PlantModel::snapshot() const {
   return s;
 }
 
-bool PlantModel::has_target() const { return impl_->world->target_spec != nullptr; }
+void PlantModel::Impl::spacecraft_inputs(PlantSnapshot& s) const {
+  s.has_spacecraft = true;
+  s.applied_dipole_A_m2 = applied.dipole;
+  s.dipole_saturated = applied.dipole_sat;
+  s.wheel_torque_command_Nm = applied.wheel_command;
+  s.wheel_voltage_V = applied.wheel_voltage;
+  s.wheel_current_A = applied.wheel_current;
+  s.wheel_energy_J = applied.wheel_energy;
+  s.wheel_voltage_saturated = applied.wheel_voltage_sat;
+}
 
-bool PlantModel::target_attached() const { return impl_->world->merged; }
+std::vector<double> PlantModel::hinge_torques() const {
+  const Impl& m = *impl_;
+  if (m.thesis || m.world->appendages.empty()) return {};
+  SimTK::State copy = m.integrator->getState();
+  m.world->system.realize(copy, SimTK::Stage::Acceleration);
+  SimTK::Vector forces;
+  m.world->matter.findMotionForces(copy, forces);
+  std::vector<double> out;
+  // Simbody's motion forces are the multipliers of the prescribed-motion constraint, the
+  // opposite of the torque the hinge applies (checked by the energy balance in the tests).
+  for (const auto& hinge : m.world->appendages) out.push_back(-forces[hinge.getFirstUIndex(copy)]);
+  return out;
+}
+
+bool PlantModel::has_target() const { return !impl_->thesis && impl_->world->target_spec != nullptr; }
+
+bool PlantModel::target_attached() const { return !impl_->thesis && impl_->world->merged; }
 
 bool PlantModel::latch_ready() const {
   const World& w = *impl_->world;
@@ -840,7 +1197,8 @@ void PlantModel::attach_target() {
   m.frozen_insertion = e.insertion;
   m.frozen_rotation = e.rotation;
 
-  auto merged = std::make_unique<World>(m.scenario.robot, w.target_spec, &payload, m.scenario.plant.base_disturbance_torque_Nm);
+  auto merged = std::make_unique<World>(m.scenario.robot, w.target_spec, &payload, m.scenario.plant.base_disturbance_torque_Nm,
+                                        m.scenario.environment);
   SimTK::State state = merged->system.getDefaultState();
   state.setTime(old.getTime());
   merged->base.setQFromVector(state, w.base.getQAsVector(old));

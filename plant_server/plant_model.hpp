@@ -1,6 +1,9 @@
-// The Simbody multibody plant: free-floating base, reaction wheels, serial arm, no gravity,
-// and (Chapter 5) an optional free-floating target that the end-effector touches and, at the
-// rigid connection, holds. The only place where physics happens. No middleware here.
+// The plant: the spacecraft a scenario describes, in Simbody: a free-floating base, appendages
+// on prescribed hinges (Chapter 3), reaction wheels with ideal or DC-motor drives, magnetorquers,
+// an optional serial arm, the orbit environment, and (Chapter 5) an optional free-floating target
+// that the end-effector touches and, at the rigid connection, holds. Or, as the scenario's
+// plant.form, the thesis's one rigid body with J(t) (varying_inertia.hpp). The only place where
+// physics happens. No middleware here.
 #pragma once
 
 #include <array>
@@ -27,7 +30,12 @@ class PlantModel {
   /// Limits are applied here and reported in the next snapshot.
   void set_torques(const std::vector<double>& joint_torque_Nm, const std::vector<double>& wheel_torque_Nm);
 
-  /// Integrates to time t_s (> current time).
+  /// Sets the magnetorquers' dipole (body axes, A m^2; 3 values, or none without
+  /// magnetorquers), held until the next call; the limit scales it (flagged in the snapshot).
+  void set_dipole(const std::vector<double>& dipole_A_m2);
+
+  /// Integrates to time t_s (> current time). DC-motor drives are stepped with the plant in
+  /// substeps of at most 10 ms.
   void advance_to(double t_s);
 
   double time_s() const;
@@ -61,6 +69,10 @@ class PlantModel {
   /// mass-weighted projection u+ = T (T'MT)^-1 T'M u- onto the welded motions, which keeps the
   /// total linear and angular momentum exactly. Held torques carry over. No-op if attached.
   void attach_target();
+
+  /// The torques the prescribed hinges exert now to follow their profiles (one per appendage;
+  /// none in the thesis form): their power is what changes the energy of a torque-free deployment.
+  std::vector<double> hinge_torques() const;
 
   // ---- Diagnostics, for cross-validating the controllers' model against Simbody. ----
   /// A full generalized state. Quaternion w,x,y,z (base -> inertial); base angular

@@ -179,6 +179,7 @@ void PlantNode::integrate(const std::vector<wire::ChannelSource>& sources) {
   }
   trace_.mark(step_, "integrate_begin");
   model_.set_torques(applied_joint_torques(torques), torques["wheels"]);
+  model_.set_dipole(torques[kMagnetorquerChannel]);
   last_applied_ = std::move(torques);
   try {
     model_.advance_to(step_time_s(step_ + 1, scenario_.dt_s));

@@ -92,10 +92,14 @@ std::optional<Divergence> check_divergence(const Scenario& scenario, const Plant
       past("joint_rate_" + std::to_string(i + 1), s.joint_rates_rad_s[i], c.max_joint_rate_rad_s, "plant.max_joint_rate_rad_s");
     for (size_t k = 0; k < s.wheel_speeds_rad_s.size() && k < scenario.robot.wheels.size(); ++k) {
       const bool given = c.max_wheel_speed_rad_s > 0;
-      past("wheel_speed_" + std::to_string(k + 1), s.wheel_speeds_rad_s[k],
-           given ? c.max_wheel_speed_rad_s : 2 * scenario.robot.wheels[k].speed_limit_rad_s,
-           given ? "plant.max_wheel_speed_rad_s" : "plant.max_wheel_speed_rad_s, default 2 x robot.wheels[" +
-                                                       std::to_string(k) + "].speed_limit_rad_s");
+      const WheelSpec& ws = scenario.robot.wheels[k];
+      const std::string wk = "robot.wheels[" + std::to_string(k) + "]";
+      // A DC-motor wheel's own limit is its no-load speed V_max / k_me.
+      const double own = ws.motor ? ws.motor->voltage_limit_V / ws.motor->velocity_constant_V_s : ws.speed_limit_rad_s;
+      past("wheel_speed_" + std::to_string(k + 1), s.wheel_speeds_rad_s[k], given ? c.max_wheel_speed_rad_s : 2 * own,
+           given ? "plant.max_wheel_speed_rad_s"
+                 : "plant.max_wheel_speed_rad_s, default 2 x " +
+                       (ws.motor ? wk + ".motor's no-load speed" : wk + ".speed_limit_rad_s"));
     }
   }
   if (d) d->step = step;
