@@ -86,6 +86,12 @@ std::unique_ptr<Controller> make_task_space_csmc(const Scenario&, const Controll
 std::unique_ptr<Controller> make_capture_base_attitude(const Scenario&, const ControllerSpec&);
 std::unique_ptr<Controller> make_capture_hybrid(const Scenario&, const ControllerSpec&);
 std::unique_ptr<Controller> make_post_capture_smc(const Scenario&, const ControllerSpec&);
+// Chapter 3 attitude controllers and the magnetic unloading (deploying_clients.cpp).
+std::unique_ptr<Controller> make_ch3_smc(const Scenario&, const ControllerSpec&);
+std::unique_ptr<Controller> make_ch3_cimsmc(const Scenario&, const ControllerSpec&);
+std::unique_ptr<Controller> make_ch3_tvimsmc(const Scenario&, const ControllerSpec&);
+std::unique_ptr<Controller> make_ch3_sqc2s(const Scenario&, const ControllerSpec&);
+std::unique_ptr<Controller> make_magnetic_unloading(const Scenario&, const ControllerSpec&);
 
 namespace {
 using Factory = std::function<std::unique_ptr<Controller>(const Scenario&, const ControllerSpec&)>;
@@ -100,6 +106,11 @@ const std::vector<std::pair<std::string, Factory>>& registry() {
       {"asmc", make_asmc},
       {"avsc", make_avsc},
       {"task_space_csmc", make_task_space_csmc},
+      {"ch3_smc", make_ch3_smc},
+      {"ch3_cimsmc", make_ch3_cimsmc},
+      {"ch3_tvimsmc", make_ch3_tvimsmc},
+      {"ch3_sqc2s", make_ch3_sqc2s},
+      {"magnetic_unloading", make_magnetic_unloading},
   };
   return r;
 }

@@ -17,7 +17,7 @@ using smc::sgn;
 AttitudeController::AttitudeController(const AttitudeControlParams& params)
     : p_(params),
       model_(params.model),
-      A_w_(wheel_distribution_matrix(params.wheels.pyramid)),
+      A_w_(params.distribution_matrix ? *params.distribution_matrix : wheel_distribution_matrix(params.wheels.pyramid)),
       A_w_pinv_(wheel_pseudo_inverse(A_w_)),
       rate_bounds_(deployment_inertia_rate_bounds(model_)),
       J_hat_norm_(symmetric_norm(params.inertia_bound)) {}

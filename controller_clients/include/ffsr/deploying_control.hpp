@@ -2,6 +2,8 @@
 // TVIMSMC, SQC2S, on the model of ffsr/deploying.hpp. Pure classes: no I/O, no middleware.
 #pragma once
 
+#include <optional>
+
 #include "ffsr/deploying.hpp"
 
 namespace ffsr::deploying {
@@ -37,6 +39,10 @@ struct AttitudeControlParams {
   double lambda = 0.1;  // Lambda = Lambda_bar = 0.1 I3 (seed L3633-3637)
   OrbitParams orbit;
   ReactionWheelParams wheels;
+  /// The wheels' distribution matrix A_w (column i: wheel i's unit spin axis, body axes) when
+  /// the wheels are not the alpha/beta pyramid of `wheels.pyramid` (a scenario's actual axes);
+  /// used instead of wheel_distribution_matrix(pyramid) everywhere: A_w+, h, the deliverable box.
+  std::optional<Matrix34> distribution_matrix;
   /// The controller's model: J_d, J_dd of (3.35) come from it, TVIMSMC's J(delta) too.
   DeployingSatelliteParams model;
   Eigen::Matrix3d inertia_bound = table_3_1_inertia_bound();  // J_hat
