@@ -214,19 +214,7 @@ std::unique_ptr<Controller> make_twisting(const Scenario& s, const ControllerSpe
 /// so with the pyramid's axes it gives MagneticUnloading::dipole bit for bit.
 class MagneticUnloadingClient : public Controller {
  public:
-  MagneticUnloadingClient(const Scenario& s, const ControllerSpec& spec) {
-    ParamReader p(s, spec);
-    p.only({"gain", "dipole_limit_A_m2", "nominal_momentum_Nms"});
-    if (!s.robot.magnetorquers)
-      fail_scenario(s, "robot.magnetorquers", "magnetorquers (magnetic_unloading drives the magnetorquers channel)",
-                    "none");
-    const FourWheels w = four_wheels(s);
-    A_w_ = w.A_w;
-    J_w_ = w.spin_inertia_kgm2;
-    gain_ = non_negative(p, "gain", 0.001);
-    const double limit = non_negative(p, "dipole_limit_A_m2", 0);
-    limit_ = limit > 0 ? limit : std::numeric_limits<double>::infinity();
-    nominal_ = Eigen::Map<const Vector4>(p.vector("nominal_momentum_Nms", 4, {0, 0, 0, 0}).data());
+  MagneticUnloadingClient(const Scenario& s, const ControllerSpec& spec) : law_(make_law(s, spec)) {
     names_ = axis_names("dH", "N m s");
   }
   std::vector<std::string> channels() const override { return {kMagnetorquerChannel}; }
@@ -237,23 +225,29 @@ class MagneticUnloadingClient : public Controller {
                                " wheel speeds, expected 4");
     const Vector4 speed = Eigen::Map<const Vector4>(s.wheel_speeds_rad_s.data());
     const Eigen::Vector3d B(s.magnetic_field_T.data());
-    // (3.14)-(3.16) as MagneticUnloading::excess_momentum and ::dipole write them.
-    const Eigen::Vector3d dH = A_w_ * (J_w_ * speed - nominal_);
-    Eigen::Vector3d M = Eigen::Vector3d::Zero();
-    const double B2 = B.squaredNorm();
-    if (B2 > 0) {
-      M = -gain_ / B2 * B.cross(dH);
-      const double largest = M.cwiseAbs().maxCoeff();
-      if (largest > limit_) M *= limit_ / largest;
-    }
+    const Eigen::Vector3d M = law_.dipole(speed, B);
+    const Eigen::Vector3d dH = law_.excess_momentum(speed);
     write_channel(out, kMagnetorquerChannel, M.data(), 3);
     write_diagnostics(out, names_, dH.data());
   }
 
  private:
-  Matrix34 A_w_;
-  double J_w_ = 0, gain_ = 0, limit_ = 0;
-  Vector4 nominal_ = Vector4::Zero();
+  static deploying::MagneticUnloading make_law(const Scenario& s, const ControllerSpec& spec) {
+    ParamReader p(s, spec);
+    p.only({"gain", "dipole_limit_A_m2", "nominal_momentum_Nms"});
+    if (!s.robot.magnetorquers)
+      fail_scenario(s, "robot.magnetorquers", "magnetorquers (magnetic_unloading drives the magnetorquers channel)",
+                    "none");
+    const FourWheels w = four_wheels(s);
+    deploying::MagneticUnloadingParams u;
+    u.gain = non_negative(p, "gain", 0.001);
+    const double limit = non_negative(p, "dipole_limit_A_m2", 0);
+    u.dipole_limit_A_m2 = limit > 0 ? limit : std::numeric_limits<double>::infinity();
+    u.nominal_momentum_Nms = Eigen::Map<const Vector4>(p.vector("nominal_momentum_Nms", 4, {0, 0, 0, 0}).data());
+    return deploying::MagneticUnloading(u, w.A_w, w.spin_inertia_kgm2);
+  }
+
+  deploying::MagneticUnloading law_;
   std::vector<std::string> names_;
 };
 

@@ -290,6 +290,9 @@ struct MagneticUnloadingParams {
 class MagneticUnloading {
  public:
   explicit MagneticUnloading(const MagneticUnloadingParams& params, const ReactionWheelParams& wheels);
+  /// The same law over any 4 wheel axes: A_w's columns are the spin axes in body axes.
+  MagneticUnloading(const MagneticUnloadingParams& params, const Matrix34& A_w, double spin_inertia)
+      : p_(params), A_w_(A_w), J_w_(spin_inertia) {}
   /// (3.16): M = -(K_M/|B|^2) B x dH, dH = A_w (H - H_N), H = J_w Omega. Zero if B = 0.
   Eigen::Vector3d dipole(const Vector4& wheel_speed, const Eigen::Vector3d& B_body) const;
   /// dH in body axes.
