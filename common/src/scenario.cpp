@@ -364,28 +364,112 @@ class Reader {
 // ---------------------------------------------------------------------------------------
 // Sections
 
-BaseSpec read_base(const Reader& r, const json& v, const std::string& p) {
-  r.object(v, p, {"mass_kg", "inertia_kgm2", "joint1_from_com_m"});
+/// An angle given in degrees that must lie in [0, 180] (a hinge, an inclination); radians out.
+double angle_0_180_deg(const Reader& r, const json& v, const std::string& p) {
+  const double d = r.number(v, p);
+  if (!(d >= 0 && d <= 180)) r.fail(p, "an angle in [0, 180] deg", describe(v));
+  return d * kRadPerDeg;
+}
+
+/// Optional faces (aerodynamics): centre from the body's CM, outward normal (normalised), area.
+std::vector<FaceSpec> read_faces(const Reader& r, const json* v, const std::string& p) {
+  std::vector<FaceSpec> faces;
+  if (!v) return faces;
+  r.array(*v, p, false, "faces");
+  for (std::size_t i = 0; i < v->size(); ++i) {
+    const std::string fp = idx(p, i);
+    const json& f = (*v)[i];
+    r.object(f, fp, {"centre_m", "normal", "area_m2"});
+    FaceSpec face;
+    face.centre_m = r.vec3(r.required(f, fp, "centre_m"), sub(fp, "centre_m"));
+    face.normal = r.axis(r.required(f, fp, "normal"), sub(fp, "normal"));
+    face.area_m2 = r.positive(r.required(f, fp, "area_m2"), sub(fp, "area_m2"));
+    faces.push_back(face);
+  }
+  return faces;
+}
+
+/// `arm`: the robot has links; joint1_from_com_m is then required (else optional).
+BaseSpec read_base(const Reader& r, const json& v, const std::string& p, bool arm) {
+  r.object(v, p, {"mass_kg", "inertia_kgm2", "joint1_from_com_m", "faces"});
   BaseSpec b;
   b.mass_kg = r.positive(r.required(v, p, "mass_kg"), sub(p, "mass_kg"));
   b.inertia_kgm2 = r.inertia3(r.required(v, p, "inertia_kgm2"), sub(p, "inertia_kgm2"));
-  b.joint1_from_com_m = r.vec3(r.required(v, p, "joint1_from_com_m"), sub(p, "joint1_from_com_m"));
+  const json* joint1 = Reader::optional(v, "joint1_from_com_m");
+  if (arm && !joint1) r.missing(p, "key \"joint1_from_com_m\"");
+  if (joint1) b.joint1_from_com_m = r.vec3(*joint1, sub(p, "joint1_from_com_m"));
+  b.faces = read_faces(r, Reader::optional(v, "faces"), sub(p, "faces"));
   return b;
+}
+
+DcMotorSpec read_motor(const Reader& r, const json& v, const std::string& p) {
+  r.object(v, p,
+           {"resistance_ohm", "inductance_H", "torque_constant_Nm_A", "velocity_constant_V_s", "damping_Nms",
+            "voltage_limit_V", "current_loop_bandwidth_hz", "acr_anti_windup"});
+  DcMotorSpec m;
+  for (auto [key, value] : {std::pair{"resistance_ohm", &m.resistance_ohm}, std::pair{"inductance_H", &m.inductance_H},
+                            std::pair{"torque_constant_Nm_A", &m.torque_constant_Nm_A},
+                            std::pair{"velocity_constant_V_s", &m.velocity_constant_V_s},
+                            std::pair{"voltage_limit_V", &m.voltage_limit_V},
+                            std::pair{"current_loop_bandwidth_hz", &m.current_loop_bandwidth_hz}})
+    if (const json* x = Reader::optional(v, key)) *value = r.positive(*x, sub(p, key));
+  if (const json* x = Reader::optional(v, "damping_Nms")) m.damping_Nms = r.non_negative(*x, sub(p, "damping_Nms"));
+  if (const json* x = Reader::optional(v, "acr_anti_windup")) m.acr_anti_windup = r.boolean(*x, sub(p, "acr_anti_windup"));
+  return m;
 }
 
 WheelSpec read_wheel(const Reader& r, const json& v, const std::string& p) {
   r.object(v, p,
            {"axis", "mass_kg", "spin_inertia_kgm2", "transverse_inertia_kgm2", "torque_limit_Nm",
-            "speed_limit_rad_s"});
+            "speed_limit_rad_s", "motor"});
   WheelSpec w;
   w.axis = r.axis(r.required(v, p, "axis"), sub(p, "axis"));
   w.mass_kg = r.non_negative(r.required(v, p, "mass_kg"), sub(p, "mass_kg"));
   w.spin_inertia_kgm2 = r.positive(r.required(v, p, "spin_inertia_kgm2"), sub(p, "spin_inertia_kgm2"));
   w.transverse_inertia_kgm2 =
       r.positive(r.required(v, p, "transverse_inertia_kgm2"), sub(p, "transverse_inertia_kgm2"));
-  w.torque_limit_Nm = r.positive(r.required(v, p, "torque_limit_Nm"), sub(p, "torque_limit_Nm"));
-  w.speed_limit_rad_s = r.positive(r.required(v, p, "speed_limit_rad_s"), sub(p, "speed_limit_rad_s"));
+  const json* motor = Reader::optional(v, "motor");
+  for (auto [key, limit] : {std::pair{"torque_limit_Nm", &w.torque_limit_Nm},
+                            std::pair{"speed_limit_rad_s", &w.speed_limit_rad_s}}) {
+    if (!motor) {
+      *limit = r.positive(r.required(v, p, key), sub(p, key));
+      continue;
+    }
+    const json* x = Reader::optional(v, key);  // with a motor: absent or 0 (the motor's own limits hold)
+    if (x && r.number(*x, sub(p, key)) != 0)
+      r.fail(sub(p, key), "0 or no key for a wheel with a motor (the motor's own limits hold)", describe(*x));
+  }
+  if (motor) w.motor = read_motor(r, *motor, sub(p, "motor"));
   return w;
+}
+
+HingeProfileSpec read_profile(const Reader& r, const json& v, const std::string& p) {
+  r.object(v, p, {"shape", "start_s", "duration_s", "initial_angle_deg", "final_angle_deg"});
+  HingeProfileSpec h;
+  if (const json* s = Reader::optional(v, "shape")) h.shape = r.one_of(*s, sub(p, "shape"), {"smooth", "linear"});
+  if (const json* s = Reader::optional(v, "start_s")) h.start_s = r.non_negative(*s, sub(p, "start_s"));
+  h.duration_s = r.positive(r.required(v, p, "duration_s"), sub(p, "duration_s"));
+  if (const json* a = Reader::optional(v, "initial_angle_deg"))
+    h.initial_angle_rad = angle_0_180_deg(r, *a, sub(p, "initial_angle_deg"));
+  h.final_angle_rad = angle_0_180_deg(r, r.required(v, p, "final_angle_deg"), sub(p, "final_angle_deg"));
+  return h;
+}
+
+AppendageSpec read_appendage(const Reader& r, const json& v, const std::string& p, std::size_t i) {
+  r.object(v, p,
+           {"name", "mass_kg", "inertia_kgm2", "hinge_from_base_com_m", "hinge_axis", "com_from_hinge_m", "profile",
+            "faces"});
+  AppendageSpec a;
+  a.name = "appendage" + std::to_string(i + 1);
+  if (const json* n = Reader::optional(v, "name")) a.name = r.identifier(*n, sub(p, "name"));
+  a.mass_kg = r.positive(r.required(v, p, "mass_kg"), sub(p, "mass_kg"));
+  a.inertia_kgm2 = r.inertia3(r.required(v, p, "inertia_kgm2"), sub(p, "inertia_kgm2"));
+  a.hinge_from_base_com_m = r.vec3(r.required(v, p, "hinge_from_base_com_m"), sub(p, "hinge_from_base_com_m"));
+  a.hinge_axis = r.axis(r.required(v, p, "hinge_axis"), sub(p, "hinge_axis"));
+  a.com_from_hinge_m = r.vec3(r.required(v, p, "com_from_hinge_m"), sub(p, "com_from_hinge_m"));
+  a.profile = read_profile(r, r.required(v, p, "profile"), sub(p, "profile"));
+  a.faces = read_faces(r, Reader::optional(v, "faces"), sub(p, "faces"));
+  return a;
 }
 
 LinkSpec read_link(const Reader& r, const json& v, const std::string& p, std::size_t i) {
@@ -408,23 +492,51 @@ LinkSpec read_link(const Reader& r, const json& v, const std::string& p, std::si
   return l;
 }
 
+/// Reads the optional array at `key` of `v` (absent or empty: none) with `read_one`, refusing a
+/// name that an earlier entry uses.
+template <typename T, typename ReadOne>
+std::vector<T> read_named_list(const Reader& r, const json& v, const std::string& p, const std::string& key,
+                               ReadOne read_one) {
+  std::vector<T> out;
+  const json* list = Reader::optional(v, key);
+  if (!list) return out;
+  const std::string lp = sub(p, key);
+  r.array(*list, lp, false, key);
+  for (std::size_t i = 0; i < list->size(); ++i) {
+    out.push_back(read_one((*list)[i], idx(lp, i), i));
+    for (std::size_t j = 0; j < i; ++j)
+      if (out[j].name == out[i].name)
+        r.fail(sub(idx(lp, i), "name"), "a name not used by " + idx(lp, j), as_json_string(out[i].name));
+  }
+  return out;
+}
+
 RobotSpec read_robot(const Reader& r, const json& v, const std::string& p) {
-  r.object(v, p, {"base", "wheels", "links"});
+  r.object(v, p, {"base", "appendages", "wheels", "links", "magnetorquers"});
   RobotSpec robot;
-  robot.base = read_base(r, r.required(v, p, "base"), sub(p, "base"));
+  // An arm: `links` given and not an empty array (a malformed value is reported below).
+  const json* links = Reader::optional(v, "links");
+  const bool arm = links && !(links->is_array() && links->empty());
+  robot.base = read_base(r, r.required(v, p, "base"), sub(p, "base"), arm);
+
+  robot.appendages = read_named_list<AppendageSpec>(
+      r, v, p, "appendages",
+      [&](const json& a, const std::string& ap, std::size_t i) { return read_appendage(r, a, ap, i); });
 
   const std::string wp = sub(p, "wheels");
   const json& wheels = r.array(r.required(v, p, "wheels"), wp, true, "wheels");
   for (std::size_t i = 0; i < wheels.size(); ++i) robot.wheels.push_back(read_wheel(r, wheels[i], idx(wp, i)));
 
-  const std::string lp = sub(p, "links");
-  const json& links = r.array(r.required(v, p, "links"), lp, true, "links");
-  for (std::size_t i = 0; i < links.size(); ++i) {
-    robot.links.push_back(read_link(r, links[i], idx(lp, i), i));
-    for (std::size_t j = 0; j < i; ++j) {
-      if (robot.links[j].name == robot.links[i].name)
-        r.fail(sub(idx(lp, i), "name"), "a name not used by " + idx(lp, j), as_json_string(robot.links[i].name));
-    }
+  robot.links = read_named_list<LinkSpec>(
+      r, v, p, "links",
+      [&](const json& l, const std::string& lp, std::size_t i) { return read_link(r, l, lp, i); });
+
+  if (const json* m = Reader::optional(v, "magnetorquers")) {
+    const std::string mp = sub(p, "magnetorquers");
+    r.object(*m, mp, {"dipole_limit_A_m2"});
+    robot.magnetorquers = MagnetorquerSpec{};
+    if (const json* d = Reader::optional(*m, "dipole_limit_A_m2"))
+      robot.magnetorquers->dipole_limit_A_m2 = r.non_negative(*d, sub(mp, "dipole_limit_A_m2"));
   }
   return robot;
 }
@@ -467,11 +579,12 @@ std::string n_numbers(std::size_t n, const std::string& per) {
   return "an array of " + std::to_string(n) + " number" + (n == 1 ? "" : "s") + " (one per " + per + ")";
 }
 
-InitialState read_initial(const Reader& r, const json& v, const std::string& p, const RobotSpec& robot) {
+InitialState read_initial(const Reader& r, const json& v, const std::string& p, const RobotSpec& robot,
+                          const EnvironmentSpec& env) {
   r.object(v, p,
            {"joint_angles_deg", "joint_angles_rad", "joint_rates_deg_s", "joint_rates_rad_s", "base_attitude_deg",
             "base_attitude_rad", "euler_sequence", "base_angular_velocity_deg_s", "base_angular_velocity_rad_s",
-            "base_linear_velocity_m_s", "wheel_speeds_rad_s", "zero_total_momentum"});
+            "base_linear_velocity_m_s", "wheel_speeds_rad_s", "zero_total_momentum", "attitude_reference"});
   InitialState s;
   const std::size_t n = robot.links.size();
   const std::size_t w = robot.wheels.size();
@@ -501,12 +614,57 @@ InitialState read_initial(const Reader& r, const json& v, const std::string& p, 
       r.fail(sub(p, "base_linear_velocity_m_s"), "zeros when zero_total_momentum is true",
              describe(v.at("base_linear_velocity_m_s")));
   }
+
+  if (const json* a = Reader::optional(v, "attitude_reference")) {
+    const std::string ap = sub(p, "attitude_reference");
+    s.attitude_reference = r.one_of(*a, ap, {"inertial", "orbit"});
+    if (s.attitude_reference == "orbit") {
+      if (!env.orbit) r.fail(ap, "\"inertial\" without an environment.orbit", describe(*a));
+      if (s.zero_total_momentum) {
+        if (const json* z = Reader::optional(v, "zero_total_momentum"))
+          r.fail(sub(p, "zero_total_momentum"), "false when attitude_reference is \"orbit\"", describe(*z));
+        r.fail(ap, "\"inertial\" unless zero_total_momentum is false (it defaults to true)", describe(*a));
+      }
+    }
+  }
   return s;
 }
 
+OrbitSpec read_orbit(const Reader& r, const json& v, const std::string& p) {
+  r.object(v, p, {"altitude_m", "earth_radius_m", "inclination_deg", "rate_rad_s", "time_since_ascending_node_s"});
+  OrbitSpec o;
+  for (auto [key, value] : {std::pair{"altitude_m", &o.altitude_m}, std::pair{"earth_radius_m", &o.earth_radius_m},
+                            std::pair{"rate_rad_s", &o.rate_rad_s}})
+    if (const json* x = Reader::optional(v, key)) *value = r.positive(*x, sub(p, key));
+  if (const json* x = Reader::optional(v, "inclination_deg"))
+    o.inclination_rad = angle_0_180_deg(r, *x, sub(p, "inclination_deg"));
+  if (const json* x = Reader::optional(v, "time_since_ascending_node_s"))
+    o.time_since_ascending_node_s = r.number(*x, sub(p, "time_since_ascending_node_s"));
+  return o;
+}
+
+EnvironmentSpec read_environment(const Reader& r, const json& v, const std::string& p) {
+  r.object(v, p,
+           {"orbit", "gravity_gradient", "aerodynamics", "atmospheric_density_kg_m3", "magnetic_field",
+            "earth_dipole_T_m3"});
+  EnvironmentSpec e;
+  if (const json* o = Reader::optional(v, "orbit")) e.orbit = read_orbit(r, *o, sub(p, "orbit"));
+  for (auto [key, term] : {std::pair{"gravity_gradient", &e.gravity_gradient},
+                           std::pair{"aerodynamics", &e.aerodynamics}, std::pair{"magnetic_field", &e.magnetic_field}})
+    if (const json* x = Reader::optional(v, key)) {
+      *term = r.boolean(*x, sub(p, key));
+      if (*term && !e.orbit) r.fail(sub(p, key), "false without an environment.orbit (the term needs one)", "true");
+    }
+  if (const json* x = Reader::optional(v, "atmospheric_density_kg_m3"))
+    e.atmospheric_density_kg_m3 = r.non_negative(*x, sub(p, "atmospheric_density_kg_m3"));
+  if (const json* x = Reader::optional(v, "earth_dipole_T_m3"))
+    e.earth_dipole_T_m3 = r.positive(*x, sub(p, "earth_dipole_T_m3"));
+  return e;
+}
+
 PlantConfig read_plant(const Reader& r, const json& v, const std::string& p) {
-  r.object(v, p, {"integrator", "accuracy", "fixed_step_s", "base_disturbance_torque_Nm", "max_base_rate_rad_s",
-                  "max_joint_rate_rad_s", "max_wheel_speed_rad_s"});
+  r.object(v, p, {"form", "integrator", "accuracy", "fixed_step_s", "base_disturbance_torque_Nm",
+                  "max_base_rate_rad_s", "max_joint_rate_rad_s", "max_wheel_speed_rad_s"});
   static const std::vector<std::pair<std::string, IntegratorKind>> kinds = {
       {"RungeKuttaMerson", IntegratorKind::RungeKuttaMerson},
       {"RungeKuttaFeldberg", IntegratorKind::RungeKuttaFeldberg},
@@ -516,6 +674,9 @@ PlantConfig read_plant(const Reader& r, const json& v, const std::string& p) {
       {"ExplicitEuler", IntegratorKind::ExplicitEuler},
   };
   PlantConfig c;
+  if (const json* f = Reader::optional(v, "form"))
+    c.form = r.one_of(*f, sub(p, "form"), {"multibody", "varying_inertia"}) == "multibody" ? PlantForm::Multibody
+                                                                                          : PlantForm::VaryingInertia;
   if (const json* i = Reader::optional(v, "integrator")) {
     std::vector<std::string> names;
     for (const auto& k : kinds) names.push_back(k.first);
@@ -813,21 +974,46 @@ PhaseSpec read_phase(const Reader& r, const json& v, const std::string& p, const
 }
 
 
-/// Without a target, no phase may arm the latch or watch a target signal.
-void check_target_use(const Reader& r, const json& phases_json, const Scenario& s) {
-  if (s.target) return;
+bool is_arm_signal(Condition::Signal s) {
+  return s == Condition::Signal::EeDistance || s == Condition::Signal::EeSpeed || s == Condition::Signal::JointRate;
+}
+
+/// Without a target, no phase may arm the latch or watch a target signal; without an arm, no
+/// phase may watch a signal of the arm (ee_distance_m, ee_speed_m_s, joint_rate_rad_s).
+void check_signal_use(const Reader& r, const json& phases_json, const Scenario& s) {
+  const bool arm = !s.robot.links.empty();
+  if (s.target && arm) return;
   for (std::size_t i = 0; i < s.phases.size(); ++i) {
     const std::string pp = idx("phases", i);
-    if (s.phases[i].attach_target)
+    if (s.phases[i].attach_target && !s.target)
       r.fail(sub(pp, "attach_target"), "a scenario with a \"target\"", "true without one");
     for (std::size_t e = 0; e < s.phases[i].exits.size(); ++e)
-      for (std::size_t c = 0; c < s.phases[i].exits[e].when.size(); ++c)
-        if (is_target_signal(s.phases[i].exits[e].when[c].signal)) {
-          const std::string key = sub(idx(sub(idx(sub(pp, "exits"), e), "when"), c), "signal");
-          r.fail(key, "a signal of the robot alone (the scenario has no \"target\")",
-                 describe(phases_json.at(i).at("exits").at(e).at("when").at(c).at("signal")));
-        }
+      for (std::size_t c = 0; c < s.phases[i].exits[e].when.size(); ++c) {
+        const Condition::Signal signal = s.phases[i].exits[e].when[c].signal;
+        const std::string key = sub(idx(sub(idx(sub(pp, "exits"), e), "when"), c), "signal");
+        const auto got = [&] { return describe(phases_json.at(i).at("exits").at(e).at("when").at(c).at("signal")); };
+        if (!s.target && is_target_signal(signal))
+          r.fail(key, "a signal of the robot alone (the scenario has no \"target\")", got());
+        if (!arm && is_arm_signal(signal))
+          r.fail(key, "a signal that needs no arm (robot.links is empty)", got());
+      }
   }
+}
+
+/// The checks across sections: what the spacecraft's parts and the plant's form need.
+void check_spacecraft(const Reader& r, const json& root, const Scenario& s) {
+  const bool arm = !s.robot.links.empty();
+  if (s.robot.magnetorquers && !s.environment.magnetic_field)
+    r.fail("robot.magnetorquers",
+           "\"environment\": {\"magnetic_field\": true} (magnetorquers need environment.magnetic_field)",
+           "magnetorquers without the field");
+  if (s.plant.form == PlantForm::VaryingInertia) {
+    const json& form = root.at("plant").at("form");
+    if (arm) r.fail("plant.form", "\"multibody\" for a robot with an arm (varying_inertia has no arm)", describe(form));
+    if (s.target)
+      r.fail("plant.form", "\"multibody\" for a scenario with a target (varying_inertia has none)", describe(form));
+  }
+  if (s.target && !arm) r.fail("target", "no target for a robot without an arm (a target needs an arm)", "a target");
 }
 
 std::vector<PhaseSpec> read_phases(const Reader& r, const json& v, const std::string& p,
@@ -950,15 +1136,16 @@ void read_times(const Reader& r, const json& root, Scenario& s) {
 
 Scenario read_scenario(const Reader& r, const json& root) {
   r.object(root, "",
-           {"name", "dt_s", "max_time_s", "robot", "initial_state", "target", "plant", "controllers", "channels",
-            "phases", "schedule", "runtime"});
+           {"name", "dt_s", "max_time_s", "robot", "environment", "initial_state", "target", "plant", "controllers",
+            "channels", "phases", "schedule", "runtime"});
   Scenario s;
   s.file = r.file();
   s.name = r.run_name(r.required(root, "", "name"), "name");
   read_times(r, root, s);
   s.robot = read_robot(r, r.required(root, "", "robot"), "robot");
+  if (const json* e = Reader::optional(root, "environment")) s.environment = read_environment(r, *e, "environment");
   if (const json* i = Reader::optional(root, "initial_state")) {
-    s.initial = read_initial(r, *i, "initial_state", s.robot);
+    s.initial = read_initial(r, *i, "initial_state", s.robot, s.environment);
   } else {
     s.initial.joint_angles_rad.assign(s.robot.links.size(), 0.0);
     s.initial.joint_rates_rad_s.assign(s.robot.links.size(), 0.0);
@@ -966,6 +1153,7 @@ Scenario read_scenario(const Reader& r, const json& root) {
   }
   if (const json* t = Reader::optional(root, "target")) s.target = read_target(r, *t, "target");
   if (const json* pl = Reader::optional(root, "plant")) s.plant = read_plant(r, *pl, "plant");
+  check_spacecraft(r, root, s);
 
   const json& cs = r.array(r.required(root, "", "controllers"), "controllers", true, "controllers");
   for (std::size_t i = 0; i < cs.size(); ++i) {
@@ -977,7 +1165,7 @@ Scenario read_scenario(const Reader& r, const json& root) {
   }
   s.channels = read_channels(r, Reader::optional(root, "channels"), "channels", s.controllers);
   s.phases = read_phases(r, r.required(root, "", "phases"), "phases", s.controllers, s.robot);
-  check_target_use(r, root.at("phases"), s);
+  check_signal_use(r, root.at("phases"), s);
   if (const json* sc = Reader::optional(root, "schedule"))
     s.schedule = read_schedule(r, *sc, "schedule", s.controllers);
   if (const json* rt = Reader::optional(root, "runtime")) s.runtime = read_runtime(r, *rt, "runtime");

@@ -135,7 +135,7 @@ TEST(ScenarioDefault, LoadsWithExpectedValues) {
   EXPECT_NEAR(goal[1], -30 * kDeg, 1e-15);
   EXPECT_NEAR(goal[2], 40 * kDeg, 1e-15);
 
-  ASSERT_EQ(s.channels.size(), 3u);  // joints, wheels, joint_force
+  ASSERT_EQ(s.channels.size(), 4u);  // joints, wheels, joint_force, magnetorquers
   EXPECT_EQ(s.channels.at("wheels").name, "wheels");
   EXPECT_EQ(s.channels.at("wheels").fault_policy, ffsr::FaultPolicy::Abort);
   EXPECT_EQ(s.channels.at("joints").fault_policy, ffsr::FaultPolicy::Abort);
@@ -178,7 +178,8 @@ TEST(ScenarioDefault, LoadsWithExpectedValues) {
   EXPECT_EQ(ffsr::channel_width(s.robot, "joints"), 3);
   EXPECT_EQ(ffsr::channel_width(s.robot, "thrusters"), -1);
   EXPECT_EQ(ffsr::channel_width(s.robot, "joint_force"), 3);
-  EXPECT_EQ(ffsr::known_channels(), (std::vector<std::string>{"joints", "wheels", "joint_force"}));
+  EXPECT_EQ(ffsr::channel_width(s.robot, "magnetorquers"), 0);  // no magnetorquers
+  EXPECT_EQ(ffsr::known_channels(), (std::vector<std::string>{"joints", "wheels", "joint_force", "magnetorquers"}));
   // joint_force may be left out of a phase: it is then the zero source.
   for (const auto& p : s.phases) EXPECT_EQ(p.assign.at("joint_force"), "$zero");
   EXPECT_NO_THROW(ffsr::check_controller_types(s, {"attitude_pd", "joint_pd"}));
@@ -197,7 +198,7 @@ TEST(ScenarioDefault, OptionalBlocksTakeDefaults) {
   EXPECT_TRUE(s.initial.zero_total_momentum);
   EXPECT_EQ(s.plant.integrator, ffsr::IntegratorKind::RungeKuttaMerson);
   EXPECT_DOUBLE_EQ(s.plant.accuracy, 1e-9);
-  EXPECT_EQ(s.channels.size(), 3u);  // joints, wheels, joint_force
+  EXPECT_EQ(s.channels.size(), 4u);  // joints, wheels, joint_force, magnetorquers
   EXPECT_EQ(s.channels.at("joints").fault_policy, ffsr::FaultPolicy::Abort);
   EXPECT_DOUBLE_EQ(s.runtime.step_timeout_s, 0.5);
   EXPECT_DOUBLE_EQ(s.robot.links[0].torque_limit_Nm, 0);
@@ -406,7 +407,8 @@ TEST(ScenarioBad, UnknownKey) {
   json j = default_json();
   j["robot"]["base"]["mas_kg"] = 100;
   EXPECT_EQ(error_of(j), std::string(kFile) +
-                             ": robot.base.mas_kg: expected one of mass_kg, inertia_kgm2, joint1_from_com_m, got an "
+                             ": robot.base.mas_kg: expected one of mass_kg, inertia_kgm2, joint1_from_com_m, faces, got "
+                             "an "
                              "unknown key");
 
   j = default_json();
@@ -430,7 +432,8 @@ TEST(ScenarioBad, UnknownChannelInChannels) {
   json j = default_json();
   j["channels"]["thrusters"] = {{"fault_policy", "abort"}};
   const std::string m = error_of(j);
-  EXPECT_EQ(m, std::string(kFile) + ": channels.thrusters: expected one of joints, wheels, joint_force, got an unknown key");
+  EXPECT_EQ(m, std::string(kFile) + ": channels.thrusters: expected one of joints, wheels, joint_force, magnetorquers, "
+                   "got an unknown key");
 }
 
 TEST(ScenarioBad, UnknownChannelInSchedule) {
@@ -951,4 +954,400 @@ TEST(ScenarioPlant, DivergenceNamesTheQuantityAndTheBound) {
   ASSERT_TRUE(back);
   back->step = 9;  // the event's header carries the step
   EXPECT_EQ(back->message(), d->message());
+}
+
+// ---------------------------------------------------------------------------------------
+// The spacecraft description (Chapter 3): appendages on prescribed hinges, DC-motor wheels,
+// magnetorquers, the orbit environment, the plant's form.
+
+namespace {
+
+const char* const kCh3 = "configs/ch3_b_cimsmc.json";
+
+json ch3_json() {
+  std::ifstream in(kCh3);
+  if (!in) throw std::runtime_error("cannot open configs/ch3_b_cimsmc.json (run from the project root)");
+  return json::parse(in);
+}
+
+json& profile_of(json& j) { return j["robot"]["appendages"][0]["profile"]; }
+
+}  // namespace
+
+TEST(ScenarioSpacecraft, Chapter3LoadsWithTheDefaultsValues) {
+  const Scenario s = ffsr::load_scenario(kCh3);
+  EXPECT_EQ(s.name, "ch3_b_cimsmc");
+  EXPECT_DOUBLE_EQ(s.dt_s, 0.1);
+  EXPECT_DOUBLE_EQ(s.max_time_s, 4000);
+  EXPECT_TRUE(s.robot.links.empty());
+  EXPECT_DOUBLE_EQ(s.robot.base.mass_kg, 1828.2);
+  EXPECT_EQ(s.robot.base.inertia_kgm2, (ffsr::Vec3{9051.5, 10423.1, 7610.4}));
+  ASSERT_EQ(s.robot.base.faces.size(), 1u);
+  EXPECT_EQ(s.robot.base.faces[0].centre_m, (ffsr::Vec3{3, 0, 0}));
+  EXPECT_EQ(s.robot.base.faces[0].normal, (ffsr::Vec3{1, 0, 0}));
+  EXPECT_DOUBLE_EQ(s.robot.base.faces[0].area_m2, 3);
+
+  ASSERT_EQ(s.robot.appendages.size(), 1u);
+  const ffsr::AppendageSpec& b2 = s.robot.appendages[0];
+  EXPECT_EQ(b2.name, "trailing_half");
+  EXPECT_DOUBLE_EQ(b2.mass_kg, 1828.2);
+  EXPECT_EQ(b2.hinge_from_base_com_m, (ffsr::Vec3{-3, 0, -0.5}));
+  EXPECT_EQ(b2.hinge_axis, (ffsr::Vec3{0, 1, 0}));
+  EXPECT_EQ(b2.com_from_hinge_m, (ffsr::Vec3{3, 0, -0.5}));
+  EXPECT_EQ(b2.profile.shape, "smooth");
+  EXPECT_DOUBLE_EQ(b2.profile.start_s, 0);
+  EXPECT_DOUBLE_EQ(b2.profile.duration_s, 4000);
+  EXPECT_DOUBLE_EQ(b2.profile.initial_angle_rad, 0);
+  EXPECT_DOUBLE_EQ(b2.profile.final_angle_rad, kPi);
+  ASSERT_EQ(b2.faces.size(), 2u);
+  EXPECT_DOUBLE_EQ(b2.faces[1].area_m2, 18);
+
+  // The pyramid of wheel_distribution_matrix (alpha 45 deg, beta 54.74 deg), each with Table 3.2's motor.
+  ASSERT_EQ(s.robot.wheels.size(), 4u);
+  const double sb = std::sin(54.74 * kDeg), cb = std::cos(54.74 * kDeg), c45 = std::cos(45 * kDeg);
+  const double signs[4][2] = {{1, 1}, {-1, 1}, {-1, -1}, {1, -1}};
+  for (std::size_t i = 0; i < 4; ++i) {
+    const ffsr::WheelSpec& w = s.robot.wheels[i];
+    EXPECT_NEAR(w.axis[0], signs[i][0] * c45 * sb, 1e-12) << "wheel " << i;
+    EXPECT_NEAR(w.axis[1], signs[i][1] * c45 * sb, 1e-12) << "wheel " << i;
+    EXPECT_NEAR(w.axis[2], cb, 1e-12) << "wheel " << i;
+    EXPECT_DOUBLE_EQ(w.spin_inertia_kgm2, 0.1);
+    EXPECT_DOUBLE_EQ(w.torque_limit_Nm, 0);
+    EXPECT_DOUBLE_EQ(w.speed_limit_rad_s, 0);
+    ASSERT_TRUE(w.motor.has_value()) << "wheel " << i;
+    EXPECT_DOUBLE_EQ(w.motor->resistance_ohm, 1.3);
+    EXPECT_DOUBLE_EQ(w.motor->inductance_H, 1e-4);
+    EXPECT_DOUBLE_EQ(w.motor->torque_constant_Nm_A, 0.031);
+    EXPECT_DOUBLE_EQ(w.motor->velocity_constant_V_s, 0.031);
+    EXPECT_DOUBLE_EQ(w.motor->voltage_limit_V, 12);
+    EXPECT_DOUBLE_EQ(w.motor->current_loop_bandwidth_hz, 1000);
+    EXPECT_TRUE(w.motor->acr_anti_windup);
+  }
+  ASSERT_TRUE(s.robot.magnetorquers.has_value());
+  EXPECT_DOUBLE_EQ(s.robot.magnetorquers->dipole_limit_A_m2, 0);
+
+  ASSERT_TRUE(s.environment.orbit.has_value());
+  EXPECT_DOUBLE_EQ(s.environment.orbit->altitude_m, 470e3);
+  EXPECT_DOUBLE_EQ(s.environment.orbit->earth_radius_m, 6378.137e3);
+  EXPECT_DOUBLE_EQ(s.environment.orbit->inclination_rad, 83 * kDeg);
+  EXPECT_DOUBLE_EQ(s.environment.orbit->rate_rad_s, 0.0011);
+  EXPECT_DOUBLE_EQ(s.environment.orbit->time_since_ascending_node_s, 0);
+  EXPECT_TRUE(s.environment.gravity_gradient);
+  EXPECT_TRUE(s.environment.aerodynamics);
+  EXPECT_TRUE(s.environment.magnetic_field);
+  EXPECT_DOUBLE_EQ(s.environment.atmospheric_density_kg_m3, 1.14e-12);
+  EXPECT_DOUBLE_EQ(s.environment.earth_dipole_T_m3, 7.9e15);
+
+  EXPECT_EQ(s.initial.attitude_reference, "orbit");
+  EXPECT_EQ(s.initial.euler_sequence, "ZYX");
+  EXPECT_DOUBLE_EQ(s.initial.base_attitude_rad[0], 5 * kDeg);
+  EXPECT_DOUBLE_EQ(s.initial.base_attitude_rad[1], 3 * kDeg);
+  EXPECT_DOUBLE_EQ(s.initial.base_attitude_rad[2], -5 * kDeg);
+  EXPECT_FALSE(s.initial.zero_total_momentum);
+  EXPECT_TRUE(s.initial.joint_angles_rad.empty());
+  EXPECT_EQ(s.initial.wheel_speeds_rad_s, std::vector<double>(4, 0.0));
+
+  EXPECT_EQ(s.plant.form, ffsr::PlantForm::Multibody);
+  EXPECT_DOUBLE_EQ(s.plant.accuracy, 1e-8);
+  ASSERT_EQ(s.phases.size(), 1u);
+  EXPECT_EQ(s.phases[0].assign.at("wheels"), "attitude");
+  EXPECT_EQ(s.phases[0].assign.at(ffsr::kMagnetorquerChannel), "unloading");
+  EXPECT_EQ(s.phases[0].assign.at("joints"), ffsr::kUnassignedZero);
+  EXPECT_EQ(ffsr::channel_width(s.robot, ffsr::kMagnetorquerChannel), 3);
+  EXPECT_TRUE(ffsr::has_spacecraft_block(s));
+  ASSERT_EQ(s.controllers.size(), 2u);
+  EXPECT_EQ(s.controllers[0].type, "ch3_cimsmc");
+  EXPECT_EQ(s.controllers[1].params.at("gain"), std::vector<double>{0.001});
+}
+
+TEST(ScenarioSpacecraft, EveryChapter3ScenarioLoads) {
+  for (const char* name : {"ch3_a_smc", "ch3_b_cimsmc", "ch3_c_tvimsmc", "ch3_d_sqc2s_small", "ch3_e_sqc2s_large",
+                           "ch3_b_cimsmc_thesis_form"}) {
+    const std::string path = std::string("configs/") + name + ".json";
+    Scenario s;
+    ASSERT_NO_THROW(s = ffsr::load_scenario(path)) << path;
+    EXPECT_EQ(s.name, name);
+    EXPECT_EQ(s.plant.form, std::string(name) == "ch3_b_cimsmc_thesis_form" ? ffsr::PlantForm::VaryingInertia
+                                                                              : ffsr::PlantForm::Multibody)
+        << path;
+  }
+  EXPECT_EQ(ffsr::load_scenario("configs/ch3_d_sqc2s_small.json").controllers[0].params.at("delta_bar_Nm"),
+            (std::vector<double>{0.005, 0.005, 0.005}));
+  EXPECT_EQ(ffsr::load_scenario("configs/ch3_e_sqc2s_large.json").controllers[0].params.at("delta_bar_Nm"),
+            (std::vector<double>{5, 5, 5}));
+}
+
+TEST(ScenarioSpacecraft, DefaultsOfTheOptionalKeys) {
+  json j = ch3_json();
+  for (auto& w : j["robot"]["wheels"]) {
+    w.erase("torque_limit_Nm");
+    w.erase("speed_limit_rad_s");
+    w["motor"] = json::object();
+  }
+  json& prof = profile_of(j);
+  prof.erase("shape");
+  prof.erase("start_s");
+  prof.erase("initial_angle_deg");
+  j["robot"]["appendages"][0].erase("name");
+  j["robot"]["appendages"][0].erase("faces");
+  j["environment"]["orbit"] = json::object();
+  j["robot"].erase("links");
+  const Scenario s = ffsr::parse_scenario(j.dump(), kFile);
+  EXPECT_EQ(s.robot.wheels[0].motor->resistance_ohm, ffsr::DcMotorSpec{}.resistance_ohm);
+  EXPECT_DOUBLE_EQ(s.robot.wheels[0].torque_limit_Nm, 0);
+  EXPECT_EQ(s.robot.appendages[0].name, "appendage1");
+  EXPECT_TRUE(s.robot.appendages[0].faces.empty());
+  EXPECT_EQ(s.robot.appendages[0].profile.shape, "smooth");
+  EXPECT_DOUBLE_EQ(s.robot.appendages[0].profile.initial_angle_rad, 0);
+  EXPECT_DOUBLE_EQ(s.environment.orbit->inclination_rad, ffsr::OrbitSpec{}.inclination_rad);
+
+  // Chapters 4 and 5: no environment, inertial attitude, multibody, no spacecraft block.
+  const Scenario d = ffsr::load_scenario(kDefault);
+  EXPECT_FALSE(d.environment.orbit.has_value());
+  EXPECT_FALSE(d.environment.gravity_gradient || d.environment.aerodynamics || d.environment.magnetic_field);
+  EXPECT_EQ(d.initial.attitude_reference, "inertial");
+  EXPECT_EQ(d.plant.form, ffsr::PlantForm::Multibody);
+  EXPECT_TRUE(d.robot.appendages.empty());
+  EXPECT_FALSE(d.robot.magnetorquers.has_value());
+  for (const auto& w : d.robot.wheels) EXPECT_FALSE(w.motor.has_value());
+  EXPECT_FALSE(ffsr::has_spacecraft_block(d));
+}
+
+TEST(ScenarioSpacecraft, ZeroLengthWheelAxis) {
+  json j = ch3_json();
+  j["robot"]["wheels"][1]["axis"] = {0, 0, 0};
+  EXPECT_TRUE(RejectedAt(error_of(j), "robot.wheels[1].axis")) << error_of(j);
+  json d = default_json();
+  d["robot"]["wheels"][0]["axis"] = {0, 0, 0};
+  EXPECT_TRUE(RejectedAt(error_of(d), "robot.wheels[0].axis")) << error_of(d);
+}
+
+TEST(ScenarioSpacecraft, NegativeMotorResistance) {
+  json j = ch3_json();
+  j["robot"]["wheels"][2]["motor"]["resistance_ohm"] = -1.3;
+  const std::string m = error_of(j);
+  EXPECT_TRUE(RejectedAt(m, "robot.wheels[2].motor.resistance_ohm")) << m;
+  EXPECT_TRUE(contains(m, "a positive number")) << m;
+}
+
+TEST(ScenarioSpacecraft, BadMotorValues) {
+  for (const char* key : {"inductance_H", "torque_constant_Nm_A", "velocity_constant_V_s", "voltage_limit_V",
+                          "current_loop_bandwidth_hz"}) {
+    json j = ch3_json();
+    j["robot"]["wheels"][0]["motor"][key] = 0;
+    EXPECT_TRUE(RejectedAt(error_of(j), std::string("robot.wheels[0].motor.") + key)) << error_of(j);
+  }
+  json j = ch3_json();
+  j["robot"]["wheels"][3]["motor"]["damping_Nms"] = -0.1;
+  EXPECT_TRUE(RejectedAt(error_of(j), "robot.wheels[3].motor.damping_Nms")) << error_of(j);
+  j = ch3_json();
+  j["robot"]["wheels"][3]["motor"]["acr_anti_windup"] = 1;
+  EXPECT_TRUE(RejectedAt(error_of(j), "robot.wheels[3].motor.acr_anti_windup")) << error_of(j);
+}
+
+TEST(ScenarioSpacecraft, MotorWheelWithALimit) {
+  json j = ch3_json();
+  j["robot"]["wheels"][0]["torque_limit_Nm"] = 0.2;
+  std::string m = error_of(j);
+  EXPECT_TRUE(RejectedAt(m, "robot.wheels[0].torque_limit_Nm")) << m;
+  EXPECT_TRUE(contains(m, "motor's own limits")) << m;
+  j = ch3_json();
+  j["robot"]["wheels"][3]["speed_limit_rad_s"] = 300;
+  m = error_of(j);
+  EXPECT_TRUE(RejectedAt(m, "robot.wheels[3].speed_limit_rad_s")) << m;
+  // Without a motor both limits stay required and positive.
+  j = ch3_json();
+  j["robot"]["wheels"][1].erase("motor");
+  EXPECT_TRUE(RejectedAt(error_of(j), "robot.wheels[1].torque_limit_Nm")) << error_of(j);
+}
+
+TEST(ScenarioSpacecraft, ProfileAngleOutsideZeroTo180) {
+  json j = ch3_json();
+  profile_of(j)["final_angle_deg"] = 190;
+  std::string m = error_of(j);
+  EXPECT_TRUE(RejectedAt(m, "robot.appendages[0].profile.final_angle_deg")) << m;
+  EXPECT_TRUE(contains(m, "expected an angle in [0, 180] deg, got 190")) << m;
+  j = ch3_json();
+  profile_of(j)["initial_angle_deg"] = -5;
+  m = error_of(j);
+  EXPECT_TRUE(RejectedAt(m, "robot.appendages[0].profile.initial_angle_deg")) << m;
+  EXPECT_TRUE(contains(m, "an angle in [0, 180] deg")) << m;
+}
+
+TEST(ScenarioSpacecraft, ProfileDurationZero) {
+  json j = ch3_json();
+  profile_of(j)["duration_s"] = 0;
+  EXPECT_TRUE(RejectedAt(error_of(j), "robot.appendages[0].profile.duration_s")) << error_of(j);
+  j = ch3_json();
+  profile_of(j)["start_s"] = -1;
+  EXPECT_TRUE(RejectedAt(error_of(j), "robot.appendages[0].profile.start_s")) << error_of(j);
+}
+
+TEST(ScenarioSpacecraft, ProfileUnknownShape) {
+  json j = ch3_json();
+  profile_of(j)["shape"] = "cubic";
+  const std::string m = error_of(j);
+  EXPECT_TRUE(RejectedAt(m, "robot.appendages[0].profile.shape")) << m;
+  EXPECT_TRUE(contains(m, "one of smooth, linear")) << m;
+}
+
+TEST(ScenarioSpacecraft, BadAppendageAndFaceValues) {
+  json j = ch3_json();
+  j["robot"]["appendages"][0]["hinge_axis"] = {0, 0, 0};
+  EXPECT_TRUE(RejectedAt(error_of(j), "robot.appendages[0].hinge_axis")) << error_of(j);
+  j = ch3_json();
+  j["robot"]["appendages"][0]["mass_kg"] = 0;
+  EXPECT_TRUE(RejectedAt(error_of(j), "robot.appendages[0].mass_kg")) << error_of(j);
+  j = ch3_json();
+  j["robot"]["appendages"][0]["inertia_kgm2"] = {1, 1, 3};
+  EXPECT_TRUE(RejectedAt(error_of(j), "robot.appendages[0].inertia_kgm2")) << error_of(j);
+  j = ch3_json();
+  j["robot"]["appendages"].push_back(j["robot"]["appendages"][0]);
+  EXPECT_TRUE(RejectedAt(error_of(j), "robot.appendages[1].name")) << error_of(j);
+  j = ch3_json();
+  j["robot"]["appendages"][0].erase("profile");
+  EXPECT_TRUE(RejectedAt(error_of(j), "robot.appendages[0]")) << error_of(j);
+  j = ch3_json();
+  j["robot"]["base"]["faces"][0]["normal"] = {0, 0, 0};
+  EXPECT_TRUE(RejectedAt(error_of(j), "robot.base.faces[0].normal")) << error_of(j);
+  j = ch3_json();
+  j["robot"]["appendages"][0]["faces"][1]["area_m2"] = 0;
+  EXPECT_TRUE(RejectedAt(error_of(j), "robot.appendages[0].faces[1].area_m2")) << error_of(j);
+  j = ch3_json();
+  j["robot"]["base"]["faces"][0]["normal"] = {0, 0, 2};
+  EXPECT_EQ(ffsr::parse_scenario(j.dump(), kFile).robot.base.faces[0].normal, (ffsr::Vec3{0, 0, 1}));
+}
+
+TEST(ScenarioSpacecraft, UnknownKeysInTheNewObjects) {
+  const std::vector<std::pair<std::vector<std::string>, std::string>> objects = {
+      {{"robot", "base", "faces", "0"}, "robot.base.faces[0].colour"},
+      {{"robot", "appendages", "0"}, "robot.appendages[0].colour"},
+      {{"robot", "appendages", "0", "profile"}, "robot.appendages[0].profile.colour"},
+      {{"robot", "wheels", "2", "motor"}, "robot.wheels[2].motor.colour"},
+      {{"robot", "magnetorquers"}, "robot.magnetorquers.colour"},
+      {{"environment"}, "environment.colour"},
+      {{"environment", "orbit"}, "environment.orbit.colour"},
+  };
+  for (const auto& [path, key] : objects) {
+    json j = ch3_json();
+    json* at = &j;
+    for (const std::string& k : path) at = at->is_array() ? &(*at)[std::stoul(k)] : &(*at)[k];
+    (*at)["colour"] = 1;
+    const std::string m = error_of(j);
+    EXPECT_TRUE(RejectedAt(m, key)) << m;
+    EXPECT_TRUE(contains(m, "an unknown key")) << m;
+  }
+}
+
+TEST(ScenarioSpacecraft, EnvironmentTermWithoutAnOrbit) {
+  for (const char* term : {"gravity_gradient", "aerodynamics", "magnetic_field"}) {
+    json j = ch3_json();
+    j["environment"].erase("orbit");
+    for (const char* other : {"gravity_gradient", "aerodynamics", "magnetic_field"}) j["environment"][other] = false;
+    j["environment"][term] = true;
+    const std::string m = error_of(j);
+    EXPECT_TRUE(RejectedAt(m, std::string("environment.") + term)) << m;
+    EXPECT_TRUE(contains(m, "environment.orbit")) << m;
+  }
+}
+
+TEST(ScenarioSpacecraft, BadOrbitAndEnvironmentValues) {
+  for (const char* key : {"altitude_m", "earth_radius_m", "rate_rad_s"}) {
+    json j = ch3_json();
+    j["environment"]["orbit"][key] = 0;
+    EXPECT_TRUE(RejectedAt(error_of(j), std::string("environment.orbit.") + key)) << error_of(j);
+  }
+  json j = ch3_json();
+  j["environment"]["orbit"]["inclination_deg"] = 200;
+  EXPECT_TRUE(RejectedAt(error_of(j), "environment.orbit.inclination_deg")) << error_of(j);
+  j = ch3_json();
+  j["environment"]["atmospheric_density_kg_m3"] = -1e-12;
+  EXPECT_TRUE(RejectedAt(error_of(j), "environment.atmospheric_density_kg_m3")) << error_of(j);
+  j = ch3_json();
+  j["environment"]["earth_dipole_T_m3"] = 0;
+  EXPECT_TRUE(RejectedAt(error_of(j), "environment.earth_dipole_T_m3")) << error_of(j);
+  j = ch3_json();
+  j["environment"]["gravity_gradient"] = "yes";
+  EXPECT_TRUE(RejectedAt(error_of(j), "environment.gravity_gradient")) << error_of(j);
+}
+
+TEST(ScenarioSpacecraft, MagnetorquersWithoutTheField) {
+  json j = ch3_json();
+  j["environment"]["magnetic_field"] = false;
+  std::string m = error_of(j);
+  EXPECT_TRUE(RejectedAt(m, "robot.magnetorquers")) << m;
+  EXPECT_TRUE(contains(m, "magnetorquers need environment.magnetic_field")) << m;
+  j = ch3_json();
+  j["robot"]["magnetorquers"]["dipole_limit_A_m2"] = -1;
+  EXPECT_TRUE(RejectedAt(error_of(j), "robot.magnetorquers.dipole_limit_A_m2")) << error_of(j);
+}
+
+TEST(ScenarioSpacecraft, OrbitAttitudeReferenceNeedsAnOrbitAndNoZeroMomentum) {
+  json j = ch3_json();
+  j["environment"] = json::object();
+  j["robot"].erase("magnetorquers");
+  std::string m = error_of(j);
+  EXPECT_TRUE(RejectedAt(m, "initial_state.attitude_reference")) << m;
+  EXPECT_TRUE(contains(m, "environment.orbit")) << m;
+  j = ch3_json();
+  j["initial_state"]["zero_total_momentum"] = true;
+  EXPECT_TRUE(RejectedAt(error_of(j), "initial_state.zero_total_momentum")) << error_of(j);
+  j = ch3_json();
+  j["initial_state"].erase("zero_total_momentum");
+  m = error_of(j);
+  EXPECT_TRUE(RejectedAt(m, "initial_state.attitude_reference")) << m;
+  EXPECT_TRUE(contains(m, "zero_total_momentum")) << m;
+  j = ch3_json();
+  j["initial_state"]["attitude_reference"] = "body";
+  EXPECT_TRUE(RejectedAt(error_of(j), "initial_state.attitude_reference")) << error_of(j);
+}
+
+TEST(ScenarioSpacecraft, VaryingInertiaWithAnArm) {
+  json j = default_json();
+  j["plant"]["form"] = "varying_inertia";
+  const std::string m = error_of(j);
+  EXPECT_TRUE(RejectedAt(m, "plant.form")) << m;
+  EXPECT_TRUE(contains(m, "arm")) << m;
+  j = ch3_json();
+  j["plant"]["form"] = "varying_inertia";
+  j["target"] = json::parse(R"({"mass_kg": 80, "inertia_kgm2": [25, 25, 25], "position_m": [3, 0, 0],
+                                "grapple_point_m": [1, 0, 0], "contact": {"model": "spring", "stiffness_N_m": 50}})");
+  EXPECT_TRUE(RejectedAt(error_of(j), "plant.form")) << error_of(j);
+  EXPECT_TRUE(contains(error_of(j), "target")) << error_of(j);
+  j = ch3_json();
+  j["plant"]["form"] = "rigid";
+  EXPECT_TRUE(RejectedAt(error_of(j), "plant.form")) << error_of(j);
+}
+
+TEST(ScenarioSpacecraft, ArmSignalsWithoutLinks) {
+  for (const char* signal : {"ee_speed_m_s", "joint_rate_rad_s"}) {
+    json j = ch3_json();
+    j["phases"][0]["exits"].push_back({{"to", "end"}, {"when", {{{"signal", signal}, {"below", 1}}}}});
+    const std::string m = error_of(j);
+    EXPECT_TRUE(RejectedAt(m, "phases[0].exits[1].when[0].signal")) << m;
+    EXPECT_TRUE(contains(m, "needs no arm")) << m;
+  }
+  json j = ch3_json();
+  j["phases"][0]["exits"][0]["when"] = {{{"signal", "ee_distance_m"}, {"goal_m", {0, 0, 0}}, {"below", 1}}};
+  EXPECT_TRUE(RejectedAt(error_of(j), "phases[0].exits[0].when[0].signal")) << error_of(j);
+  j = ch3_json();  // a signal of the base is fine
+  j["phases"][0]["exits"][0]["when"] = {{{"signal", "base_rate_rad_s"}, {"below", 1}}};
+  EXPECT_EQ(error_of(j), "");
+}
+
+TEST(ScenarioSpacecraft, ArmKeysWithAndWithoutLinks) {
+  json d = default_json();  // an arm still needs joint1_from_com_m
+  d["robot"]["base"].erase("joint1_from_com_m");
+  EXPECT_TRUE(RejectedAt(error_of(d), "robot.base")) << error_of(d);
+  d = default_json();  // and a robot without links may still not have an empty wheel list
+  d["robot"]["wheels"] = json::array();
+  EXPECT_TRUE(RejectedAt(error_of(d), "robot.wheels")) << error_of(d);
+  json j = ch3_json();  // a target needs an arm
+  const json target = json::parse(R"({"mass_kg": 80, "inertia_kgm2": [25, 25, 25], "position_m": [3, 0, 0],
+                                      "grapple_point_m": [1, 0, 0], "contact": {"model": "spring", "stiffness_N_m": 50}})");
+  j["target"] = target;
+  EXPECT_TRUE(RejectedAt(error_of(j), "target")) << error_of(j);
+  j = ch3_json();  // an empty links array is the same as none
+  j["robot"]["links"] = json::array();
+  EXPECT_EQ(error_of(j), "");
 }
