@@ -23,6 +23,14 @@ endif()
 
 add_compile_options(-Wall -Wextra -Wno-unused-parameter)
 
+# The software version (`ffsr --version`, run.json): git describe, refreshed at every build.
+set(FFSR_GENERATED_DIR ${CMAKE_BINARY_DIR}/generated)
+add_custom_target(ffsr_version ALL
+  COMMAND ${CMAKE_COMMAND} -DSRC=${CMAKE_SOURCE_DIR} -DOUT=${FFSR_GENERATED_DIR}/ffsr_version.h
+          -P ${CMAKE_SOURCE_DIR}/scripts/version.cmake
+  BYPRODUCTS ${FFSR_GENERATED_DIR}/ffsr_version.h
+  COMMENT "ffsr version")
+
 add_subdirectory(idl)
 add_subdirectory(common)
 add_subdirectory(plant_server)

@@ -3,6 +3,8 @@ file(GLOB FFSR_COMMON_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/
 add_library(ffsr_common STATIC ${FFSR_COMMON_SOURCES})
 target_include_directories(ffsr_common PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(ffsr_common PUBLIC nlohmann_json::nlohmann_json Eigen3::Eigen spdlog::spdlog)
+target_include_directories(ffsr_common PRIVATE ${FFSR_GENERATED_DIR})
+add_dependencies(ffsr_common ffsr_version)
 
 # ffsr_wire: the one layer that includes dds/dds.h.
 file(GLOB FFSR_WIRE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/wire/*.cpp)

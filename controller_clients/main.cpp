@@ -180,6 +180,7 @@ class ControllerClient {
 int main(int argc, char** argv) {
   try {
     ffsr::Args args(argc, argv, {"debug", "help"});
+    ffsr::apply_log_level(args);
     if (args.has("help")) {
       std::cout << ffsr::kUsage;
       return 0;

@@ -1,9 +1,12 @@
-// ffsr: the launcher and control tool.
-//   ffsr run SCENARIO [--out DIR] [--run-id ID] [--secure KEYS_DIR] [--paused] [--debug] [--quiet] [--no-mcap] [--no-plot]
-//            [--in-process] [--pin-cpus]
+// ffsr: the launcher and control tool (`ffsr --help`, and `ffsr VERB --help` for each verb).
+//   ffsr run SCENARIO [--out DIR] [--force] [--run-id ID] [--secure KEYS_DIR] [--paused] [--debug] [--quiet]
+//            [--no-mcap] [--no-plot] [--in-process] [--pin-cpus] [--log-level LEVEL]
 //   ffsr ctl pause|resume|step N|run-to T|stop|status|assign CH ID [--at-step K]|shadow CH ID|unshadow CH ID [--run ID|DIR]
 //   ffsr keys init KEYS_DIR --scenario SCENARIO
 //   ffsr validate SCENARIO
+//   ffsr --version
+// The command line is CLI11's (Debian's libcli11-dev). Exit status: 0 completed, 1 error, 2 fault,
+// 3 stopped, 64 a usage error (sysexits' EX_USAGE).
 #include <fcntl.h>
 #include <sched.h>
 #include <sys/prctl.h>
@@ -28,6 +31,9 @@
 #include <optional>
 #include <thread>
 
+#include <CLI/CLI.hpp>
+#include <spdlog/spdlog.h>
+
 #include "ffsr/cli.hpp"
 #include "ffsr/controller.hpp"
 #include "ffsr/protocol.hpp"
@@ -42,24 +48,29 @@
 namespace ffsr {
 namespace {
 
-const char* kUsage =
-    "usage:\n"
-    "  ffsr run SCENARIO [--out DIR] [--run-id ID] [--secure KEYS_DIR] [--paused] [--debug] [--quiet] [--no-mcap]\n"
-    "           [--no-plot] [--in-process] [--pin-cpus]\n"
-    "      start every process of the scenario (localhost-only DDS), show progress, write DIR\n"
-    "      --secure KEYS_DIR: DDS Security (authenticated, encrypted, per-topic permissions) with the\n"
-    "      keys of `ffsr keys init`; every process started gets it\n"
-    "      --pin-cpus: the plant alone on one CPU, the controllers and a low-priority orchestrator\n"
-    "      on the others (faster for one run; not for several runs sharing a machine)\n"
-    "  ffsr ctl VERB [ARGS] [--run RUN_ID|RESULTS_DIR]   act on a running run (default: the last one\n"
-    "      this user started; the request carries the token from the run's folder; a --secure run's\n"
-    "      keys folder comes from there too, as identity ctl):\n"
-    "      pause | resume | step N | run-to T_S | stop | status\n"
-    "      assign CHANNEL CONTROLLER_ID [--at-step K] | shadow CHANNEL ID | unshadow CHANNEL ID\n"
-    "  ffsr keys init KEYS_DIR --scenario SCENARIO   a CA, an identity per participant (and launcher, ctl,\n"
-    "      observer), signed governance and permissions for `--secure KEYS_DIR` (needs openssl)\n"
-    "  ffsr validate SCENARIO                check a scenario file and its controllers\n"
-    "exit status of run: 0 completed, 1 error, 2 fault, 3 stopped\n";
+/// `ffsr`'s exit status for a usage error (a bad option, argument or number): sysexits' EX_USAGE,
+/// apart from a run's 0 completed, 1 error, 2 fault, 3 stopped.
+constexpr int kUsageError = 64;
+
+/// A usage error found after parsing (an option that does not go with another, a bad --run-id).
+struct UsageError : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
+/// What `ffsr run` was asked.
+struct RunOptions {
+  std::string scenario, out, run_id, secure, log_level;
+  bool paused = false, debug = false, quiet = false, no_mcap = false, no_plot = false, in_process = false, pin_cpus = false,
+       force = false;
+};
+
+/// What `ffsr ctl` was asked.
+struct CtlOptions {
+  std::string verb;
+  std::vector<std::string> args;
+  std::string run, secure;
+  double timeout_s = 5;
+};
 
 std::string self_dir() {
   char buf[4096];
@@ -347,9 +358,12 @@ int print_summary(const std::string& out, int code, const std::string& why_missi
     std::cerr << "ffsr: " << path << " is not a JSON object (" << why_missing << "); see " << out << "/logs/orchestrator.log\n";
     return code ? code : 1;
   }
+  char timing[160];
+  std::snprintf(timing, sizeof timing, "  steps %lld, simulated %.6g s in %.2f s wall (real-time factor %.3g)\n",
+                s["steps"].get<long long>(), s["sim_time_s"].get<double>(), s["wall_time_s"].get<double>(),
+                s["real_time_factor"].get<double>());
   std::cout << "ffsr: " << s["end_reason"].get<std::string>() << " (" << s["end_detail"].get<std::string>() << ")\n"
-            << "  steps " << s["steps"] << ", simulated " << s["sim_time_s"] << " s in " << s["wall_time_s"]
-            << " s wall (real-time factor " << s["real_time_factor"] << ")\n";
+            << timing;
   const double dt = s["dt_s"].get<double>();
   for (const auto& p : s["phases"]) {
     char span[96];
@@ -397,50 +411,65 @@ void write_summary_of_dead_orchestrator(const std::string& out, const Scenario& 
   write_file_atomically(out + "/summary.json", s.dump(2) + "\n");
 }
 
-int cmd_run(const Args& args) {
-  if (args.positional().size() < 2) throw std::runtime_error("run needs a SCENARIO file");
-  const std::string scenario_path = args.positional()[1];
+/// The results folder `out` for a new run: created, or, if it exists and is not empty, refused
+/// unless `force`, which clears it first, and only if it is a results folder (it has run.json or
+/// summary.json): --force never empties a folder that is not one.
+void prepare_results_folder(const std::string& out, bool force) {
+  if (folder_is_empty(out)) return make_dirs(out + "/logs");
+  const bool results = access((out + "/run.json").c_str(), F_OK) == 0 || access((out + "/summary.json").c_str(), F_OK) == 0;
+  if (!force)
+    throw UsageError("--out " + out + ": the folder exists and is not empty" +
+                     (results ? " (an earlier run's results); --force clears it first" : "; pick another --out"));
+  if (!results) throw UsageError("--out " + out + ": not a results folder (no run.json or summary.json); --force clears only a results folder");
+  clear_folder(out);
+  make_dirs(out + "/logs");
+}
+
+int cmd_run(const RunOptions& o) {
+  const std::string& scenario_path = o.scenario;
   // Everything is validated before any process starts.
   const Scenario scenario = load_scenario(scenario_path);
   check_controllers(scenario);
 
-  const std::string run_id = args.get("run-id", "r" + timestamp() + "_" + std::to_string(getpid()));
-  if (!valid_run_id(run_id)) throw std::runtime_error("--run-id: expected [A-Za-z0-9_]+, got " + run_id);
-  const std::string out = args.get("out", "results/" + scenario.name + "_" + timestamp());
+  const std::string run_id = o.run_id.empty() ? "r" + timestamp() + "_" + std::to_string(getpid()) : o.run_id;
+  if (!valid_run_id(run_id)) throw UsageError("--run-id: expected [A-Za-z0-9_]+, got " + run_id);
+  const std::string out = o.out.empty() ? "results/" + scenario.name + "_" + timestamp() : o.out;
+  if (o.in_process && (o.paused || o.debug || o.pin_cpus))
+    throw UsageError("--in-process takes none of --paused, --debug, --pin-cpus");
   if (!std::getenv("CYCLONEDDS_URI")) setenv("CYCLONEDDS_URI", ("file://" + wire::default_dds_config_path()).c_str(), 1);
-  if (args.has("secure")) {
-    if (args.has("in-process")) throw std::runtime_error("--in-process uses no middleware: --secure does not apply");
-    wire::use_security(args.get("secure", ""), "launcher");
+  if (!o.secure.empty()) {
+    if (o.in_process) throw UsageError("--in-process uses no middleware: --secure does not apply");
+    wire::use_security(o.secure, "launcher");
   }
   std::optional<wire::Domain> domain;  // the launcher's own participant: the check below, then the run's status
-  if (!args.has("in-process")) {
+  if (!o.in_process) {
     domain.emplace(scenario.runtime.domain_id, run_id, "launcher_" + std::to_string(getpid()), scenario.runtime.liveliness_lease_s, wire::discovery_from_name(scenario.runtime.discovery));
     // An id this launcher made (its time and pid) cannot be live: only a given one is checked.
-    if (args.has("run-id")) refuse_if_live(*domain);
+    if (!o.run_id.empty()) refuse_if_live(*domain);
   }
-  make_dirs(out + "/logs");
-  remove_stale(out + "/summary.json");  // else it would hide an orchestrator that dies
-  remove_stale(out + "/control_token");  // a notice must carry this run's, not the last one's
+  prepare_results_folder(out, o.force);
+  // The folder holds what it takes to understand and repeat the run: the scenario as run, the
+  // software version and the DDS configuration (run.json).
+  copy_file(scenario_path, out + "/scenario.json");
   write_run_json(out, run_id, scenario.runtime.domain_id, scenario_path, wire::security_dir(), scenario.runtime.discovery);
-  if (!args.has("in-process")) {  // the run `ffsr ctl` acts on, for this user
+  if (!o.in_process) {  // the run `ffsr ctl` acts on, for this user
     remember_run(run_id, out);
     set_current_run(run_id);
   }
-  const bool debug = args.has("debug"), quiet = args.has("quiet");
-  if (args.has("in-process")) {  // one process, no middleware (sweeps)
-    if (args.has("paused") || debug || args.has("pin-cpus"))
-      throw std::runtime_error("--in-process takes none of --paused, --debug, --pin-cpus");
+  const bool debug = o.debug, quiet = o.quiet;
+  if (o.in_process) {  // one process, no middleware (sweeps)
     if (!quiet) std::cout << "ffsr: run " << run_id << " of " << scenario_path << " in one process -> " << out << "\n";
-    const int code = print_summary(out, run_in_process(scenario, scenario_path, run_id, out, !args.has("no-mcap"), quiet),
+    const int code = print_summary(out, run_in_process(scenario, scenario_path, run_id, out, !o.no_mcap, quiet),
                                    "in-process run failed");
-    if (!args.has("no-plot")) plot_overview(out, quiet);
+    if (!o.no_plot) plot_overview(out, quiet);
     return code;
   }
   const std::string bin = self_dir();
-  const std::map<std::string, Placement> placement = args.has("pin-cpus") ? pinned_placement(scenario) : std::map<std::string, Placement>{};
+  const std::map<std::string, Placement> placement = o.pin_cpus ? pinned_placement(scenario) : std::map<std::string, Placement>{};
   std::vector<Child> children;
   auto start = [&](const std::string& name, const std::string& exe, std::vector<std::string> a) {
     if (debug) a.push_back("--debug");
+    if (!o.log_level.empty()) a.insert(a.end(), {"--log-level", o.log_level});
     if (!wire::security_dir().empty()) a.insert(a.end(), {"--secure", wire::security_dir()});
     auto where = placement.find(name);
     children.push_back(Child{name, spawn(bin + "/" + exe, a, out + "/logs/" + name + ".log",
@@ -448,8 +477,8 @@ int cmd_run(const Args& args) {
                              true, 0});
   };
   std::vector<std::string> orch_args = {"--scenario", scenario_path, "--run-id", run_id, "--out", out};
-  if (args.has("paused")) orch_args.push_back("--paused");
-  if (args.has("no-mcap")) orch_args.push_back("--no-mcap");
+  if (o.paused) orch_args.push_back("--paused");
+  if (o.no_mcap) orch_args.push_back("--no-mcap");
   start("orchestrator", "ffsr-orchestrator", orch_args);
   start("plant", "ffsr-plant", {"--scenario", scenario_path, "--run-id", run_id});
   for (const auto& c : scenario.controllers)
@@ -563,46 +592,38 @@ int cmd_run(const Args& args) {
   }
   int code = WIFEXITED(children[0].status) ? WEXITSTATUS(children[0].status) : 1;
   code = print_summary(out, code, how);
-  if (!args.has("no-plot") && !g_stop_requested) plot_overview(out, quiet);
+  if (!o.no_plot && !g_stop_requested) plot_overview(out, quiet);
   return code;
 }
 
-int cmd_keys(const Args& args) {
-  const auto& pos = args.positional();
-  if (pos.size() != 3 || pos[1] != "init") throw std::runtime_error("usage: ffsr keys init KEYS_DIR --scenario SCENARIO");
-  const Scenario scenario = load_scenario(args.required("scenario"));
-  make_security_keys(pos[2], scenario);
+int cmd_keys(const std::string& keys_dir, const std::string& scenario_path) {
+  const Scenario scenario = load_scenario(scenario_path);
+  make_security_keys(keys_dir, scenario);
   std::string who;
   for (const auto& g : security_grants(scenario)) who += (who.empty() ? "" : ", ") + g.identity;
-  std::cout << "ffsr: keys for scenario \"" << scenario.name << "\" (domain " << scenario.runtime.domain_id << ") in " << pos[2]
+  std::cout << "ffsr: keys for scenario \"" << scenario.name << "\" (domain " << scenario.runtime.domain_id << ") in " << keys_dir
             << ": CA ca.pem, identities " << who << ", governance.p7s, permissions.p7s\n"
-            << "  run with: ffsr run " << args.required("scenario") << " --secure " << pos[2] << "\n";
+            << "  run with: ffsr run " << scenario_path << " --secure " << keys_dir << "\n";
   return 0;
 }
 
-int cmd_ctl(const Args& args) {
-  const auto& pos = args.positional();
-  if (pos.size() < 2) throw std::runtime_error("ctl needs a VERB");
-  std::string verb = pos[1];
-  std::vector<std::string> rest(pos.begin() + 2, pos.end());
-  if (verb == "run-to") verb = "run_to";
-  if (verb == "assign" && args.has("at-step")) rest.push_back(args.get("at-step", ""));
-  const double timeout = args.number("timeout", 5.0);
+int cmd_ctl(const CtlOptions& o) {
+  const std::string verb = o.verb == "run-to" ? "run_to" : o.verb;
+  const std::vector<std::string>& rest = o.args;
+  const double timeout = o.timeout_s;
   const double until = wall_seconds() + timeout;
   // The run, its domain and its DDS configuration come from its own folder; so does the token,
   // which only the user who started it can read.
-  const std::string folder = find_run_folder(args.get("run", std::getenv("FFSR_RUN_ID") ? std::getenv("FFSR_RUN_ID") : ""));
+  const std::string folder = find_run_folder(!o.run.empty() ? o.run : std::getenv("FFSR_RUN_ID") ? std::getenv("FFSR_RUN_ID") : "");
   nlohmann::json run = nlohmann::json::parse(std::ifstream(folder + "/run.json"), nullptr, false);
   if (run.is_discarded() || !run.contains("run_id") || !run.contains("domain_id"))
     throw std::runtime_error(folder + "/run.json: missing or unreadable (run_id, domain_id expected)");
   const std::string run_id = run["run_id"].get<std::string>();
-  const std::string uri = run.value("cyclonedds_uri", "");
-  if (!std::getenv("CYCLONEDDS_URI"))
-    setenv("CYCLONEDDS_URI", (uri.empty() ? "file://" + wire::default_dds_config_path() : uri).c_str(), 1);
+  if (!std::getenv("CYCLONEDDS_URI")) setenv("CYCLONEDDS_URI", run_dds_uri(folder, run).c_str(), 1);
   while (access((folder + "/control_token").c_str(), F_OK) != 0 && wall_seconds() < until)
     std::this_thread::sleep_for(std::chrono::milliseconds(20));  // the orchestrator writes it as it starts
   const std::string token = read_control_token(folder);
-  const std::string secure = args.get("secure", run.value("secure", ""));  // a --secure run's keys
+  const std::string secure = !o.secure.empty() ? o.secure : run.value("secure", "");  // a --secure run's keys
   if (!secure.empty()) wire::use_security(secure, "ctl");
   wire::Domain domain(run["domain_id"].get<int>(), run_id, "ctl_" + std::to_string(getpid()), 0.5,
                       wire::discovery_from_name(run.value("discovery", "run")));
@@ -630,22 +651,207 @@ int cmd_ctl(const Args& args) {
 }  // namespace
 }  // namespace ffsr
 
+namespace ffsr {
+namespace {
+
+/// The edit distance of two words (for "did you mean").
+size_t distance(const std::string& a, const std::string& b) {
+  std::vector<size_t> row(b.size() + 1);
+  for (size_t j = 0; j <= b.size(); ++j) row[j] = j;
+  for (size_t i = 1; i <= a.size(); ++i) {
+    size_t diagonal = row[0];
+    row[0] = i;
+    for (size_t j = 1; j <= b.size(); ++j) {
+      const size_t up = row[j];
+      row[j] = std::min({row[j] + 1, row[j - 1] + 1, diagonal + (a[i - 1] == b[j - 1] ? 0 : 1)});
+      diagonal = up;
+    }
+  }
+  return row[b.size()];
+}
+
+/// " (did you mean --out?)" for an unknown option close to one the verb has, else "".
+std::string suggestion(const CLI::App& verb, const std::string& given) {
+  std::string best;
+  size_t best_d = 3;  // at most two edits away
+  std::string word = given.substr(0, given.find('='));
+  for (const CLI::Option* opt : verb.get_options()) {
+    for (const std::string& name : opt->get_lnames()) {
+      const size_t d = distance(word, "--" + name);
+      if (d < best_d) best_d = d, best = "--" + name;
+    }
+  }
+  return best.empty() ? "" : " (did you mean " + best + "?)";
+}
+
+/// A validator for a whole number >= lo: "expected a whole number >= 1, got 1.5".
+CLI::Validator whole_at_least(long lo) {
+  return CLI::Validator(
+      [lo](std::string& v) -> std::string {
+        char* end = nullptr;
+        errno = 0;
+        const long x = std::strtol(v.c_str(), &end, 10);
+        if (v.empty() || *end != 0 || errno != 0 || x < lo) return "expected a whole number >= " + std::to_string(lo) + ", got " + v;
+        return "";
+      },
+      "INT>=" + std::to_string(lo));
+}
+
+/// A validator for a finite number >= lo.
+CLI::Validator number_at_least(double lo, const std::string& what) {
+  return CLI::Validator(
+      [lo, what](std::string& v) -> std::string {
+        char* end = nullptr;
+        const double x = std::strtod(v.c_str(), &end);
+        if (v.empty() || *end != 0 || !std::isfinite(x) || x < lo) return "expected " + what + ", got " + v;
+        return "";
+      },
+      what);
+}
+
+/// "ffsr ctl step" for a verb.
+std::string verb_path(const CLI::App* at) {
+  std::string path;
+  for (; at; at = at->get_parent()) path = at->get_name() + (path.empty() ? "" : " " + path);
+  return path;
+}
+
+/// The deepest verb the parse reached, for its help line and its options.
+const CLI::App* deepest(const CLI::App& app) {
+  const CLI::App* at = &app;
+  for (bool deeper = true; deeper;) {
+    deeper = false;
+    for (const CLI::App* sub : at->get_subcommands()) {
+      at = sub;
+      deeper = true;
+      break;
+    }
+  }
+  return at;
+}
+
+int main_(int argc, char** argv) {
+  CLI::App app{"ffsr: run and control ffsr-cosim runs (a free-flying space robot: plant, controllers and\n"
+               "orchestrator as separate processes over Cyclone DDS).\n"
+               "Exit status: 0 completed, 1 error, 2 fault, 3 stopped, 64 a usage error.",
+               "ffsr"};
+  app.set_version_flag("--version", std::string("ffsr ") + software_version());
+  app.require_subcommand(1);
+  app.set_help_all_flag("--help-all", "every verb's options");
+
+  RunOptions ro;
+  CLI::App* run = app.add_subcommand("run", "start every process of a scenario (localhost-only DDS), show progress, write the results folder");
+  run->add_option("SCENARIO", ro.scenario, "the scenario file (configs/*.json)")->required();
+  run->add_option("--out", ro.out, "the results folder (default results/NAME_TIME); an existing one is refused unless --force");
+  run->add_flag("--force", ro.force, "clear an existing results folder given as --out first");
+  run->add_option("--run-id", ro.run_id, "the run's id ([A-Za-z0-9_]+; default rTIME_PID)");
+  run->add_option("--secure", ro.secure, "DDS Security with the keys of `ffsr keys init` (authenticated, encrypted, per-topic permissions)");
+  run->add_flag("--paused", ro.paused, "start paused (ffsr ctl resume | step N | run-to T)");
+  run->add_flag("--debug", ro.debug, "every process logs each step");
+  run->add_flag("--quiet", ro.quiet, "no progress line");
+  run->add_flag("--no-mcap", ro.no_mcap, "no run.mcap");
+  run->add_flag("--no-plot", ro.no_plot, "no overview.png");
+  run->add_flag("--in-process", ro.in_process, "plant, orchestrator and controllers in one process, no middleware (the same logs)");
+  run->add_flag("--pin-cpus", ro.pin_cpus, "the plant alone on one CPU, the rest on the others (one run on a machine)");
+  run->add_option("--log-level", ro.log_level, "spdlog's level in every process")->check(CLI::IsMember(log_levels()));
+
+  CtlOptions co;
+  CLI::App* ctl = app.add_subcommand("ctl", "act on a running run (default: the last one this user started)");
+  ctl->require_subcommand(1);
+  ctl->add_option("--run", co.run, "the run: its id or its results folder (default $FFSR_RUN_ID, else the last run)");
+  ctl->add_option("--timeout", co.timeout_s, "seconds to wait for the orchestrator's answer")
+      ->check(number_at_least(1e-3, "a number of seconds > 0"));
+  ctl->add_option("--secure", co.secure, "keys folder (default: the run's, from its run.json)");
+  long steps = 0;
+  double until_s = 0;
+  long at_step = -1;
+  std::string channel, controller;
+  for (const auto& [verb, what] : std::vector<std::pair<std::string, std::string>>{
+           {"pause", "pause the run at the next step"}, {"resume", "resume a paused run"},
+           {"stop", "end the run (the summary is written)"}, {"status", "the run's step, time, phase and assignment"}})
+    ctl->add_subcommand(verb, what)->fallthrough();
+  CLI::App* step = ctl->add_subcommand("step", "run N steps, then pause")->fallthrough();
+  step->add_option("N", steps, "steps (a whole number >= 1)")->required()->check(whole_at_least(1));
+  CLI::App* run_to = ctl->add_subcommand("run-to", "run until simulated time T, then pause")->fallthrough();
+  run_to->add_option("T_S", until_s, "simulated time, s (>= 0)")->required()->check(number_at_least(0, "a time >= 0 s"));
+  CLI::App* assign = ctl->add_subcommand("assign", "hand a channel to a controller (a live swap)")->fallthrough();
+  assign->add_option("CHANNEL", channel, "wheels, joints, joint_force or magnetorquers")->required();
+  assign->add_option("CONTROLLER_ID", controller, "a controller of the scenario")->required();
+  assign->add_option("--at-step", at_step, "at this step (default: the next)")->check(whole_at_least(0));
+  for (const char* verb : {"shadow", "unshadow"}) {
+    CLI::App* v = ctl->add_subcommand(verb, std::string(verb == std::string("shadow") ? "run" : "stop running") +
+                                                " a controller in shadow on a channel (its commands recorded, never applied)")
+                      ->fallthrough();
+    v->add_option("CHANNEL", channel, "the channel")->required();
+    v->add_option("CONTROLLER_ID", controller, "a controller of the scenario")->required();
+  }
+
+  std::string keys_dir, keys_scenario;
+  CLI::App* keys = app.add_subcommand("keys", "DDS Security keys for --secure runs");
+  keys->require_subcommand(1);
+  CLI::App* init = keys->add_subcommand("init", "a CA, an identity per participant (and launcher, ctl, observer), signed governance and permissions (needs openssl)");
+  init->add_option("KEYS_DIR", keys_dir, "the folder to write")->required();
+  init->add_option("--scenario", keys_scenario, "the scenario the keys are for")->required();
+
+  std::string validate_path;
+  CLI::App* validate = app.add_subcommand("validate", "check a scenario file and its controllers");
+  validate->add_option("SCENARIO", validate_path, "the scenario file")->required();
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::CallForHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::CallForAllHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::CallForVersion& e) {
+    return app.exit(e);
+  } catch (const CLI::ParseError& e) {
+    const CLI::App* at = deepest(app);
+    std::string hint, what = e.what();
+    if (dynamic_cast<const CLI::ExtrasError*>(&e))
+      for (const std::string& extra : at->remaining())
+        if (extra.rfind("--", 0) == 0) hint += suggestion(*at, extra);
+    const std::vector<std::string> left = at->remaining();
+    if (!at->get_subcommands({}).empty() && !left.empty() && left.front().rfind("-", 0) != 0) {
+      std::string verbs;  // a word where a verb goes: name them
+      for (const CLI::App* sub : at->get_subcommands({})) verbs += (verbs.empty() ? "" : ", ") + sub->get_name();
+      what = "unknown verb " + left.front() + " (one of " + verbs + ")";
+    }
+    std::cerr << "ffsr: " << what << hint << "\n"
+              << "  see: " << verb_path(at) << " --help\n";
+    return kUsageError;
+  }
+
+  if (run->parsed()) {
+    if (!ro.log_level.empty()) spdlog::set_level(spdlog::level::from_str(ro.log_level));
+    return cmd_run(ro);
+  }
+  if (ctl->parsed()) {
+    const CLI::App* verb = ctl->get_subcommands().front();
+    co.verb = verb->get_name();
+    if (verb == step) co.args = {std::to_string(steps)};
+    if (verb == run_to) {
+      char t[32];
+      std::snprintf(t, sizeof t, "%.17g", until_s);
+      co.args = {t};
+    }
+    if (verb == assign || verb->get_name() == "shadow" || verb->get_name() == "unshadow") co.args = {channel, controller};
+    if (verb == assign && at_step >= 0) co.args.push_back(std::to_string(at_step));
+    return cmd_ctl(co);
+  }
+  if (keys->parsed()) return cmd_keys(keys_dir, keys_scenario);
+  return cmd_validate(validate_path);
+}
+
+}  // namespace
+}  // namespace ffsr
+
 int main(int argc, char** argv) {
   try {
-    ffsr::Args args(argc, argv, {"paused", "debug", "quiet", "no-mcap", "no-plot", "in-process", "pin-cpus", "help"});
-    const auto& pos = args.positional();
-    if (args.has("help") || pos.empty()) {
-      std::cout << ffsr::kUsage;
-      return pos.empty() && !args.has("help") ? 1 : 0;
-    }
-    if (pos[0] == "run") return ffsr::cmd_run(args);
-    if (pos[0] == "ctl") return ffsr::cmd_ctl(args);
-    if (pos[0] == "keys") return ffsr::cmd_keys(args);
-    if (pos[0] == "validate") {
-      if (pos.size() < 2) throw std::runtime_error("validate needs a SCENARIO file");
-      return ffsr::cmd_validate(pos[1]);
-    }
-    throw std::runtime_error("unknown command " + pos[0]);
+    return ffsr::main_(argc, argv);
+  } catch (const ffsr::UsageError& e) {
+    std::cerr << "ffsr: " << e.what() << "\n  see: ffsr run --help\n";
+    return ffsr::kUsageError;
   } catch (const std::exception& e) {
     std::cerr << "ffsr: " << e.what() << "\n";
     return 1;

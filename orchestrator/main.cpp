@@ -18,6 +18,7 @@ const char* kUsage =
 int main(int argc, char** argv) {
   try {
     ffsr::Args args(argc, argv, {"debug", "paused", "no-mcap", "help"});
+    ffsr::apply_log_level(args);
     if (args.has("help")) {
       std::cout << kUsage;
       return 0;

@@ -114,6 +114,7 @@ int run_standalone(const ffsr::Scenario& scenario, long steps, const std::string
 int main(int argc, char** argv) {
   try {
     ffsr::Args args(argc, argv, {"debug", "help"});
+    ffsr::apply_log_level(args);
     if (args.has("help")) {
       std::cout << kUsage;
       return 0;

@@ -185,7 +185,7 @@ def main():
             trace = os.path.join(work, "trace%d%s" % (rep, flag.replace("--", "_").replace("-", "_")))
             shutil.rmtree(trace, ignore_errors=True)
             os.makedirs(trace)
-            r = sh([os.path.join(a.bin, "ffsr"), "run", a.scenario, "--out", out, "--quiet", "--no-plot"] + ([flag] if flag else []),
+            r = sh([os.path.join(a.bin, "ffsr"), "run", a.scenario, "--out", out, "--quiet", "--no-plot", "--force"] + ([flag] if flag else []),
                    env=dict(env, FFSR_TRACE=trace))
             s = json.load(open(os.path.join(out, "summary.json")))
             if s["end_reason"] != "completed":
@@ -202,7 +202,7 @@ def main():
         alone.append(b["steps_per_s"])
         alone_parts.append((b["integrate_us_per_step"], b["snapshot_us_per_step"]))
         ip = os.path.join(work, "in_process%d" % rep)
-        sh([os.path.join(a.bin, "ffsr"), "run", a.scenario, "--out", ip, "--quiet", "--no-plot", "--in-process"], env=env)
+        sh([os.path.join(a.bin, "ffsr"), "run", a.scenario, "--out", ip, "--quiet", "--no-plot", "--in-process", "--force"], env=env)
         si = json.load(open(os.path.join(ip, "summary.json")))
         if si["state_log_sha256"] != s["state_log_sha256"]:
             sys.exit("the in-process run's state log differs from the multi-process run's")

@@ -117,7 +117,7 @@ for scenario in "${scenarios[@]}"; do
   host_dir=""
   if [ -n "$host_bin" ]; then
     host_dir="$dir/host"
-    "$host_bin/ffsr" run "$scenario" --out "$host_dir" --quiet --no-plot > "$dir/host.log" 2>&1 || true
+    "$host_bin/ffsr" run "$scenario" --out "$host_dir" --quiet --no-plot --force > "$dir/host.log" 2>&1 || true
   fi
   results+=("$(python3 - "$dir" "$scenario" "$codes" "$container_s" "$host_dir" <<'PY'
 import json, os, sys

@@ -68,7 +68,7 @@ class Runner:
             return out, 0.0
         rid = "%s_%s_%d" % (self.tag, "".join(c if c.isalnum() else "_" for c in name), os.getpid())
         t0 = time.time()
-        p = subprocess.run([os.path.join(self.bin, "ffsr"), "run", path, "--out", out, "--run-id", rid, "--quiet", "--no-plot"],
+        p = subprocess.run([os.path.join(self.bin, "ffsr"), "run", path, "--out", out, "--run-id", rid, "--quiet", "--no-plot", "--force"],
                            env=self.env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         wall = time.time() - t0
         self.wall += wall

@@ -1,5 +1,6 @@
 #include "ffsr/cli.hpp"
 
+#include <spdlog/spdlog.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -89,6 +90,20 @@ DroppedCommand parse_drop_command(const std::string& inject) {
   if (inject.rfind("drop-command:", 0) != 0 || at == std::string::npos || at < colon || at + 1 == inject.size())
     throw std::runtime_error("--inject: expected drop-command:CONTROLLER@STEP, got " + inject);
   return DroppedCommand{inject.substr(colon + 1, at - colon - 1), std::stol(inject.substr(at + 1))};
+}
+
+const std::vector<std::string>& log_levels() {
+  static const std::vector<std::string> levels = {"trace", "debug", "info", "warn", "error", "critical", "off"};
+  return levels;
+}
+
+void apply_log_level(const Args& args) {
+  if (!args.has("log-level")) return;
+  const std::string level = args.get("log-level", "");
+  const auto& levels = log_levels();
+  if (std::find(levels.begin(), levels.end(), level) == levels.end())
+    throw std::runtime_error("--log-level: expected one of trace, debug, info, warn, error, critical, off, got " + level);
+  spdlog::set_level(spdlog::level::from_str(level));
 }
 
 }  // namespace ffsr

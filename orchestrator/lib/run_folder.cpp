@@ -1,7 +1,10 @@
 #include "ffsr/run_folder.hpp"
+#include "ffsr/cli.hpp"
 #include "ffsr/wire.hpp"
 
+#include <dirent.h>
 #include <fcntl.h>
+#include <ftw.h>
 #include <pwd.h>
 #include <stdlib.h>
 #include <sys/stat.h>
@@ -13,6 +16,7 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <stdexcept>
+#include <vector>
 
 namespace ffsr {
 namespace {
@@ -60,12 +64,65 @@ void make_dirs(const std::string& path, unsigned mode) {
 
 void write_run_json(const std::string& out_dir, const std::string& run_id, int domain_id, const std::string& scenario_path,
                     const std::string& secure_dir, const std::string& discovery) {
-  const char* uri = std::getenv("CYCLONEDDS_URI");
-  nlohmann::json run = {{"run_id", run_id}, {"domain_id", domain_id}, {"out", absolute(out_dir)},
-                        {"scenario", scenario_path}, {"cyclonedds_uri", uri ? uri : ""}, {"secure", secure_dir},
-                        {"discovery", discovery}};
+  const char* env = std::getenv("CYCLONEDDS_URI");
+  const std::string uri = env ? env : "";
+  // The scenario as given (a relative path names it in the project; of an absolute one only its
+  // name is kept); the copy beside run.json is what was run.
+  const std::string scenario = !scenario_path.empty() && scenario_path[0] == '/' ? scenario_path.substr(scenario_path.rfind('/') + 1)
+                                                                                 : scenario_path;
+  nlohmann::json run = {{"run_id", run_id},        {"domain_id", domain_id}, {"version", software_version()},
+                        {"scenario", scenario},     {"scenario_copy", "scenario.json"},
+                        {"secure", secure_dir},    {"discovery", discovery}};
+  if (uri.rfind("file://", 0) == 0 && uri.find(',') == std::string::npos && access(uri.substr(7).c_str(), R_OK) == 0) {
+    copy_file(uri.substr(7), out_dir + "/dds.xml");
+    run["dds_config"] = "dds.xml";
+  } else if (!uri.empty() && uri.find('<') != std::string::npos && uri.find_first_not_of(" \t\n") == uri.find('<')) {
+    write_file(out_dir + "/dds.xml", uri + "\n", 0644);  // inline XML
+    run["dds_config"] = "dds.xml";
+  } else {
+    run["cyclonedds_uri"] = uri;
+  }
   if (discovery == "run") run["discovery_tag"] = wire::discovery_tag(run_id);  // what a tool of this run sets
   write_file(out_dir + "/run.json", run.dump(2) + "\n", 0644);
+}
+
+std::string run_dds_uri(const std::string& folder, const nlohmann::json& run) {
+  const std::string config = run.value("dds_config", "");
+  if (!config.empty() && access((folder + "/" + config).c_str(), R_OK) == 0) return "file://" + absolute(folder + "/" + config);
+  const std::string uri = run.value("cyclonedds_uri", "");
+  return uri.empty() ? "file://" + wire::default_dds_config_path() : uri;
+}
+
+bool folder_is_empty(const std::string& path) {
+  DIR* d = opendir(path.c_str());
+  if (!d) return errno == ENOENT;
+  bool empty = true;
+  while (dirent* e = readdir(d))
+    if (std::strcmp(e->d_name, ".") != 0 && std::strcmp(e->d_name, "..") != 0) {
+      empty = false;
+      break;
+    }
+  closedir(d);
+  return empty;
+}
+
+void clear_folder(const std::string& path) {
+  auto remove_one = [](const char* p, const struct stat*, int, struct FTW*) -> int { return ::remove(p); };
+  DIR* d = opendir(path.c_str());
+  if (!d) throw std::runtime_error("cannot open " + path + ": " + std::strerror(errno));
+  std::vector<std::string> entries;
+  while (dirent* e = readdir(d))
+    if (std::strcmp(e->d_name, ".") != 0 && std::strcmp(e->d_name, "..") != 0) entries.push_back(path + "/" + e->d_name);
+  closedir(d);
+  for (const std::string& e : entries)
+    if (nftw(e.c_str(), remove_one, 16, FTW_DEPTH | FTW_PHYS) != 0) throw std::runtime_error("cannot remove " + e + ": " + std::strerror(errno));
+}
+
+void copy_file(const std::string& from, const std::string& to) {
+  std::ifstream in(from, std::ios::binary);
+  if (!in) throw std::runtime_error("cannot read " + from + ": " + std::strerror(errno));
+  std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  write_file(to, text, 0644);
 }
 
 std::string create_control_token(const std::string& out_dir) {

@@ -83,6 +83,9 @@ def start_run(scenario_path, out, *extra, tag="run", quiet=True):
     rid = run_id(tag)
     # No overview.png unless a test asks for it ("--plot"): it costs seconds per run.
     extra = [x for x in extra if x != "--plot"] if "--plot" in extra else list(extra) + ["--no-plot"]
+    # A test may run into the same folder again (a retry, a second pass): --force clears it, as a
+    # user would ask; test_cli checks the refusal without it.
+    extra = [x for x in extra if x != "--no-force"] if "--no-force" in extra else list(extra) + ["--force"]
     p = subprocess.Popen([os.path.join(BIN, "ffsr"), "run", scenario_path, "--out", out, "--run-id", rid]
                          + (["--quiet"] if quiet else []) + extra, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     return p, rid

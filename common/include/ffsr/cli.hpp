@@ -24,6 +24,12 @@ class Args {
   std::vector<std::string> positional_;
 };
 
+/// spdlog's level from `--log-level LEVEL` (trace, debug, info, warn, error, critical, off), if
+/// given; throws std::runtime_error naming the valid levels otherwise.
+void apply_log_level(const Args& args);
+/// The levels --log-level accepts.
+const std::vector<std::string>& log_levels();
+
 /// Set by SIGINT / SIGTERM once install_stop_handlers() has run.
 extern std::atomic<bool> g_stop_requested;
 void install_stop_handlers();
@@ -42,5 +48,12 @@ struct DroppedCommand {
   int64_t step = -1;
 };
 DroppedCommand parse_drop_command(const std::string& inject);
+
+}  // namespace ffsr
+
+namespace ffsr {
+
+/// The software version: `git describe --always --dirty --tags` of the source at build time.
+const char* software_version();
 
 }  // namespace ffsr
