@@ -340,6 +340,7 @@ std::string channel_role(const std::string& channel) {
   if (channel == "wheels") return "attitude (wheels)";
   if (channel == "joints") return "arm (joints)";
   if (channel == kJointForceChannel) return "force (joint_force)";
+  if (channel == kMagnetorquerChannel) return "momentum unloading (magnetorquers)";
   return channel;
 }
 
@@ -541,7 +542,9 @@ int cmd_run(const RunOptions& o) {
       // A new phase: one lasting line that names who drives each channel.
       shown_phase = last.phase;
       std::string who;
-      for (const auto& a : last.assignment) who += (who.empty() ? "" : ", ") + channel_role(a.channel) + " <- " + a.active;
+      for (const auto& a : last.assignment)
+        if (channel_width(scenario.robot, a.channel) > 0)  // not a channel this spacecraft lacks
+          who += (who.empty() ? "" : ", ") + channel_role(a.channel) + " <- " + a.active;
       std::cout << (tty ? "\r\033[K" : "") << "ffsr: phase " << last.phase << ": " << who << "\n" << std::flush;
     }
     if (!quiet && now - last_print > (tty ? 0.2 : 2.0) && !last.mode.empty()) {
