@@ -14,3 +14,18 @@ target_link_libraries(ffsr-orchestrator PRIVATE ffsr_orch ffsr_wire)
 add_executable(ffsr launcher.cpp in_process.cpp security_keys.cpp)
 target_include_directories(ffsr PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(ffsr PRIVATE ffsr_orch ffsr_controllers ffsr_plant ffsr_wire)
+
+# Live telemetry, pure observers of a running run (docs/interface.md, "Live telemetry").
+add_library(ffsr_observe STATIC observer.cpp)
+target_include_directories(ffsr_observe PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(ffsr_observe PUBLIC ffsr_orch ffsr_wire)
+# The Foxglove WebSocket bridge: websocketpp (libwebsocketpp-dev) over standalone asio (libasio-dev).
+find_path(WEBSOCKETPP_INCLUDE_DIR websocketpp/server.hpp REQUIRED)
+find_path(ASIO_INCLUDE_DIR asio.hpp REQUIRED)
+find_package(Threads REQUIRED)
+add_executable(ffsr-bridge bridge.cpp)
+target_include_directories(ffsr-bridge PRIVATE ${WEBSOCKETPP_INCLUDE_DIR} ${ASIO_INCLUDE_DIR})
+target_compile_definitions(ffsr-bridge PRIVATE ASIO_STANDALONE _WEBSOCKETPP_CPP11_STL_)
+target_link_libraries(ffsr-bridge PRIVATE ffsr_observe Threads::Threads)
+add_executable(ffsr-echo echo_main.cpp)
+target_link_libraries(ffsr-echo PRIVATE ffsr_observe)

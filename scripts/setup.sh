@@ -58,6 +58,16 @@ if [ "$tests" = 1 ]; then
       @foxglove/wasm-zstd@1.0.1 >/dev/null) ||
       echo "setup: warning: could not install @mcap/core or @foxglove/wasm-zstd from npm; test_mcap will fail"
   fi
+  # The reference Foxglove WebSocket client (@foxglove/ws-protocol's FoxgloveClient) and the
+  # `ws` package it runs over in node, which tests/integration/test_bridge.py reads ffsr-bridge with.
+  FOXGLOVE_JS=.tools/foxglove/node_modules
+  if [ ! -d "$FOXGLOVE_JS/@foxglove/ws-protocol" ] || [ ! -d "$FOXGLOVE_JS/ws" ]; then
+    step "@foxglove/ws-protocol and ws from npm (for test_bridge)"
+    mkdir -p .tools/foxglove
+    (cd .tools/foxglove && timeout 300 npm install --no-audit --no-fund --loglevel=error @foxglove/ws-protocol@0.8.0 \
+      ws@8.18.3 >/dev/null) ||
+      echo "setup: warning: could not install @foxglove/ws-protocol or ws from npm; test_bridge will fail"
+  fi
 fi
 
 step "configure (cmake, build/, tests $([ "$tests" = 1 ] && echo on || echo off))"

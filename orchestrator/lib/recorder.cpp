@@ -133,7 +133,8 @@ void spacecraft_row(std::string& r, const PlantSnapshot& p) {
   for (uint8_t f : p.wheel_voltage_saturated) r += f ? ",1" : ",0";
 }
 
-/// The column names of a CSV header line, and their units ("t {s}" -> "t", "s").
+}  // namespace
+
 void split_header(const std::string& header, std::vector<std::string>& names, std::vector<std::string>& units) {
   size_t start = 0;
   const std::string line = header.substr(0, header.find('\n'));
@@ -148,13 +149,13 @@ void split_header(const std::string& header, std::vector<std::string>& names, st
   }
 }
 
+namespace {
 std::string json_string(const std::string& s) { return nlohmann::json(s).dump(); }
 
 /// An MCAP log time: the simulated time in ns (never negative).
 uint64_t log_time_ns(double t_s) { return static_cast<uint64_t>(std::llround(std::max(0.0, t_s) * 1e9)); }
+}  // namespace
 
-/// One CSV row as a flat JSON object; non-numeric cells (a phase or role name, nan/inf,
-/// which JSON cannot hold as numbers) become strings.
 std::string json_from_row(const std::vector<std::string>& names, const std::string& row, const std::string& text_column) {
   std::string out = "{";
   size_t start = 0, i = 0;
@@ -174,7 +175,6 @@ std::string json_from_row(const std::vector<std::string>& names, const std::stri
   return out + "}";
 }
 
-/// A JSON schema for flat rows: every column a number with its unit, `text` columns strings.
 std::string row_schema(const std::string& title, const std::vector<std::string>& names,
                        const std::vector<std::string>& units, const std::vector<std::string>& text) {
   nlohmann::json props = nlohmann::json::object();
@@ -185,8 +185,6 @@ std::string row_schema(const std::string& title, const std::vector<std::string>&
   }
   return nlohmann::json{{"title", title}, {"type", "object"}, {"properties", props}}.dump();
 }
-
-}  // namespace
 
 std::string state_csv_header(const RobotSpec& robot) {
   const size_t n = robot.links.size(), m = robot.wheels.size();

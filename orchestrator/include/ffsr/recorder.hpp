@@ -42,6 +42,15 @@ std::string state_csv_header(const RobotSpec& robot);
 /// determines the values exactly.
 std::string state_csv_row(const wire::StateMsg& state);
 
+/// The column names of a CSV header line, and their units ("t {s}" -> "t", "s").
+void split_header(const std::string& header, std::vector<std::string>& names, std::vector<std::string>& units);
+/// One CSV row as a flat JSON object; non-numeric cells (a phase or role name, nan/inf,
+/// which JSON cannot hold as numbers, and `text_column`) become strings. (run.mcap, ffsr-bridge, ffsr-echo)
+std::string json_from_row(const std::vector<std::string>& names, const std::string& row, const std::string& text_column);
+/// A JSON schema for flat rows: every column a number with its unit, `text` columns strings.
+std::string row_schema(const std::string& title, const std::vector<std::string>& names,
+                       const std::vector<std::string>& units, const std::vector<std::string>& text);
+
 /// Consecutive steps under one name: a phase, or the controller applied on a channel.
 struct StepSpan {
   std::string name;
