@@ -278,8 +278,7 @@ class Bridge {
   void close(Hdl h) {
     auto it = clients_.find(h);
     if (it == clients_.end()) return;
-    gone_sent_ += it->second.sent;
-    gone_dropped_ += it->second.dropped;
+    gone_.push_back(it->second);
     clients_.erase(it);
   }
 
@@ -331,12 +330,16 @@ class Bridge {
   json summary() {
     json per_channel = json::object();
     for (const auto& [id, ch] : channels_) per_channel[ch.topic] = ch.served;
-    long sent = gone_sent_, dropped = gone_dropped_;
-    for (const auto& [h, c] : clients_) {
+    std::vector<Client> all = gone_;
+    for (const auto& [h, c] : clients_) all.push_back(c);
+    long sent = 0, dropped = 0;
+    json per_client = json::array();
+    for (const auto& c : all) {
       sent += c.sent;
       dropped += c.dropped;
+      per_client.push_back({{"client", c.name}, {"sent", c.sent}, {"dropped", c.dropped}});
     }
-    return {{"connections", connections_}, {"sent", sent}, {"dropped", dropped}, {"served", per_channel}};
+    return {{"connections", connections_}, {"sent", sent}, {"dropped", dropped}, {"served", per_channel}, {"clients", per_client}};
   }
 
   Server server_;
@@ -346,7 +349,8 @@ class Bridge {
   std::atomic<uint32_t> next_channel_{1};
   std::map<uint32_t, Channel> channels_;
   std::map<Hdl, Client, std::owner_less<Hdl>> clients_;
-  long connections_ = 0, gone_sent_ = 0, gone_dropped_ = 0;
+  std::vector<Client> gone_;  // closed connections
+  long connections_ = 0;
 };
 
 int run_bridge(const Args& args) {

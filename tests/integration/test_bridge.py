@@ -99,8 +99,10 @@ served = {}
 for line in b_out.splitlines():
     if line.startswith("ffsr-bridge: served "):
         served = json.loads(line[len("ffsr-bridge: served "):])
-h.check(served.get("end") and served.get("dropped", 0) > 0 and served.get("connections") == 2,
-        "it prints what it served and dropped: the stalled client lost frames (%s)" % served, b_out + b_err)
+per_client = sorted(c["dropped"] for c in served.get("clients", []))
+h.check(served.get("end") and served.get("connections") == 2 and len(per_client) == 2 and per_client[0] == 0
+        and per_client[1] > 0 and served["dropped"] == per_client[1],
+        "it prints what it served and dropped: only the stalled client lost frames (%s)" % served, b_out + b_err)
 stalled.close()
 try:
     client.wait(timeout=30)
