@@ -1,7 +1,7 @@
 // ffsr-echo: one topic of a running run, printed as it goes (like `ros2 topic echo`). A pure
 // observer (observer.hpp): it joins late, reads best-effort and writes nothing to the run.
 //   ffsr-echo TOPIC [--run RUN_ID|RESULTS_DIR] [--fields a,b,c] [--format json|table] [--count N]
-//             [--idle-timeout 10]
+//             [--controller ID] [--idle-timeout 10]
 // TOPIC: state (ffsr_state: the state.csv row, plus t_s), commands (ffsr_command: one line per
 // command and channel), diagnostics (the commands' diagnostics: t, step, role, controller, ...),
 // events (ffsr_event: the events.jsonl objects). Exit status 0, 1 on an error, 2 on a bad
@@ -58,9 +58,9 @@ class Printer {
         std::cout << out.dump() << "\n";
       }
     } else {
-      std::vector<std::string> cols = fields_;
-      if (cols.empty())
-        for (const auto& [k, v] : r.items()) cols.push_back(k);
+      if (!header_done_ && fields_.empty())  // the columns of the first sample
+        for (const auto& [k, v] : r.items()) fields_.push_back(k);
+      const std::vector<std::string>& cols = fields_;
       if (!header_done_) {
         header_done_ = true;
         for (const auto& c : cols) widths_.push_back(std::max<size_t>(c.size(), 12));
@@ -75,6 +75,10 @@ class Printer {
     }
     std::cout.flush();
     ++printed;
+  }
+  /// The table's columns, when no --fields chose them (default: the first sample's).
+  void columns(const std::vector<std::string>& names) {
+    if (fields_.empty() && table_) fields_ = names;
   }
   long printed = 0;
 
@@ -95,6 +99,7 @@ int run_echo(const Args& args) {
   if (format != "json" && format != "table") throw UsageError("--format: json or table, got " + format);
   const std::vector<std::string> fields = split(args.get("fields", ""));
   const long count = static_cast<long>(args.number("count", 0));
+  const std::string controller = args.get("controller", "");  // commands, diagnostics: only this one's
 
   const observe::RunInfo run = observe::find_run(args.get("run", ""));
   std::vector<std::string> names, units;
@@ -115,6 +120,18 @@ int run_echo(const Args& args) {
   std::map<std::string, observe::GapCounter> stream_gaps;  // commands, diagnostics: per controller (and channel)
   wire::Assignment assignment;
   bool diagnostics_checked = false;
+  std::vector<Record> first_diagnostics;
+  auto check_diagnostics = [&] {
+    diagnostics_checked = true;
+    std::vector<std::string> valid;
+    for (const auto& d : first_diagnostics)
+      for (const auto& [k, v] : d.items())
+        if (std::find(valid.begin(), valid.end(), k) == valid.end()) valid.push_back(k);
+    check_fields(fields, valid, topic);
+    if (fields.empty()) printer.columns(valid);  // a table of every controller's diagnostics
+    for (const auto& d : first_diagnostics)
+      if (!(count > 0 && printer.printed >= count)) printer.print(d);
+  };
   auto enough = [&] { return count > 0 && printer.printed >= count; };
   while (!g_stop_requested && !enough() && !observer.over(1.0)) {
     observe::RunObserver::Batch b = observer.wait(0.1);
@@ -129,28 +146,29 @@ int run_echo(const Args& args) {
       for (const auto& c : b.commands) {
         if (enough()) continue;
         if (topic == "commands") {
+          if (!controller.empty() && c.header.writer_id != controller) continue;
           for (const auto& r : observe::command_records(c, assignment)) {
             stream_gaps[c.header.writer_id + "/" + r["channel"].get<std::string>()].add(c.header.step);
             if (!enough()) printer.print(r);
           }
           continue;
         }
-        if (c.diagnostics.empty()) continue;
+        if (c.diagnostics.empty() || (!controller.empty() && c.header.writer_id != controller)) continue;
         Record r = observe::diagnostics_record(c, assignment);
         r["controller"] = c.header.writer_id;
-        if (!diagnostics_checked) {
-          diagnostics_checked = true;
-          std::vector<std::string> valid;
-          for (const auto& [k, v] : r.items()) valid.push_back(k);
-          check_fields(fields, valid, topic + " of " + c.header.writer_id);
-        }
         stream_gaps[c.header.writer_id].add(c.header.step);
-        printer.print(r);
+        // The fields are checked against every controller's diagnostics of the first step seen,
+        // once a later step shows they have all come; till then they wait.
+        if (!diagnostics_checked && !first_diagnostics.empty() && c.header.step > first_diagnostics[0]["step"].get<int64_t>())
+          check_diagnostics();
+        if (!diagnostics_checked) first_diagnostics.push_back(r);
+        else if (!enough()) printer.print(r);
       }
     if (topic == "events")
       for (const auto& e : b.events)
         if (!enough()) printer.print(observe::event_record(e));
   }
+  if (!diagnostics_checked && !first_diagnostics.empty()) check_diagnostics();
   long missed = state_gaps.missed;
   for (const auto& [k, g] : stream_gaps) missed += g.missed;
   const std::string why = g_stop_requested ? "stopped (signal)" : enough() ? "--count reached" : observer.end_reason();
@@ -166,7 +184,7 @@ int main(int argc, char** argv) {
   return ffsr::observe::tool_main(
       argc, argv, "ffsr-echo",
       "usage: ffsr-echo state|commands|diagnostics|events [--run RUN_ID|RESULTS_DIR] [--fields a,b,c]\n"
-      "                 [--format json|table] [--count N] [--idle-timeout 10]\n"
+      "                 [--format json|table] [--count N] [--controller ID] [--idle-timeout 10]\n"
       "  prints each sample of a running run's topic (default run: the last one this user started)\n",
       ffsr::run_echo);
 }

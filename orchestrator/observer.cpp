@@ -160,6 +160,8 @@ RunObserver::RunObserver(const RunInfo& run, const std::string& participant_id, 
       events_(domain_, wire::Delivery::BestEffort),
       status_(domain_, wire::Delivery::BestEffort) {
   last_heard_s_ = wall_seconds();
+  // The orchestrator writes summary.json at the end (an earlier run's is removed at the start).
+  if (access((run.folder + "/summary.json").c_str(), F_OK) == 0) end("the run had ended (summary.json)");
   states_.on_data([this] { wake(); });
   commands_.on_data([this] { wake(); });
   events_.on_data([this] { wake(); });

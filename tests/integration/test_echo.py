@@ -34,6 +34,8 @@ full = echo("state", "--run", out)
 fields = echo("state", "--run", rid, "--fields", "step,base_x,phase")
 table = echo("state", "--run", out, "--fields", "step,ee_x", "--format", "table")
 commands = echo("commands", "--run", out, "--count", "10")
+diagnostics = echo("diagnostics", "--run", out, "--count", "4", "--format", "table")
+diagnostics_bad = echo("diagnostics", "--run", out, "--fields", "step,bogus")
 bad = subprocess.run([ECHO, "state", "--run", out, "--fields", "step,no_such_field"], env=h.ENV,
                      stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, timeout=120)
 h.check(bad.returncode == 2 and "no_such_field" in bad.stderr and "base_x" in bad.stderr and bad.stdout == "",
@@ -41,7 +43,8 @@ h.check(bad.returncode == 2 and "no_such_field" in bad.stderr and "base_x" in ba
 stdout, stderr = run.communicate(timeout=600)
 h.check(run.returncode == 0, "the run completes with echo attached", (stdout + stderr)[-2000:])
 results = {}
-for name, (p, o, e) in (("full", full), ("fields", fields), ("table", table), ("commands", commands)):
+for name, (p, o, e) in (("full", full), ("fields", fields), ("table", table), ("commands", commands),
+                        ("diagnostics", diagnostics), ("diagnostics_bad", diagnostics_bad)):
     try:
         p.wait(timeout=120)
     except subprocess.TimeoutExpired:
@@ -50,7 +53,8 @@ for name, (p, o, e) in (("full", full), ("fields", fields), ("table", table), ("
     o.seek(0)
     e.seek(0)
     results[name] = (o.read(), e.read(), p.returncode)
-    h.check(results[name][2] == 0, "echo %s exits by itself (0)" % name, results[name][1])
+    want = 2 if name.endswith("_bad") else 0
+    h.check(results[name][2] == want, "echo %s exits by itself (%d)" % (name, want), results[name][1])
 
 s = h.read_summary(out)
 h.check(s and ref and s["state_log_sha256"] == ref["state_log_sha256"],
@@ -91,4 +95,12 @@ cl = [json.loads(x) for x in o.splitlines()]
 h.check(len(cl) == 10 and all({"step", "controller", "role", "channel", "values"} <= set(x) for x in cl)
         and "--count reached" in e and "printed 10" in e,
         "commands --count 10: ten lines (step, controller, role, channel, values), then it stops", o + e)
+o, e, _ = results["diagnostics"]
+dl = o.splitlines()
+h.check(len(dl) == 5 and {"step", "role", "controller", "attitude_error", "max_joint_error"} <= set(dl[0].split())
+        and {r.split()[dl[0].split().index("controller")] for r in dl[1:]} == {"attitude_pd", "joint_pd"},
+        "diagnostics --format table: the columns of both controllers, a row per controller and step", o + e)
+o, e, _ = results["diagnostics_bad"]
+h.check("bogus" in e and "attitude_error" in e and "max_joint_error" in e and o == "",
+        "a diagnostics field no controller has is an error naming it and every controller's fields", e)
 h.done()
