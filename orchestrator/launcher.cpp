@@ -4,6 +4,7 @@
 //   ffsr ctl pause|resume|step N|run-to T|stop|status|assign CH ID [--at-step K]|shadow CH ID|unshadow CH ID [--run ID|DIR]
 //   ffsr keys init KEYS_DIR --scenario SCENARIO
 //   ffsr validate SCENARIO
+//   ffsr bridge [--run ID|DIR] [--port P] ...   (ffsr-bridge)    ffsr echo TOPIC [--run ID|DIR] ...   (ffsr-echo)
 //   ffsr --version
 // The command line is CLI11's (Debian's libcli11-dev). Exit status: 0 completed, 1 error, 2 fault,
 // 3 stopped, 64 a usage error (sysexits' EX_USAGE).
@@ -61,7 +62,8 @@ struct UsageError : std::runtime_error {
 struct RunOptions {
   std::string scenario, out, run_id, secure, log_level;
   bool paused = false, debug = false, quiet = false, no_mcap = false, no_plot = false, in_process = false, pin_cpus = false,
-       force = false;
+       force = false, foxglove = false;
+  int foxglove_port = 8765;
 };
 
 /// What `ffsr ctl` was asked.
@@ -435,8 +437,8 @@ int cmd_run(const RunOptions& o) {
   const std::string run_id = o.run_id.empty() ? "r" + timestamp() + "_" + std::to_string(getpid()) : o.run_id;
   if (!valid_run_id(run_id)) throw UsageError("--run-id: expected [A-Za-z0-9_]+, got " + run_id);
   const std::string out = o.out.empty() ? "results/" + scenario.name + "_" + timestamp() : o.out;
-  if (o.in_process && (o.paused || o.debug || o.pin_cpus))
-    throw UsageError("--in-process takes none of --paused, --debug, --pin-cpus");
+  if (o.in_process && (o.paused || o.debug || o.pin_cpus || o.foxglove))
+    throw UsageError("--in-process takes none of --paused, --debug, --pin-cpus, --foxglove");
   if (!std::getenv("CYCLONEDDS_URI")) setenv("CYCLONEDDS_URI", ("file://" + wire::default_dds_config_path()).c_str(), 1);
   if (!o.secure.empty()) {
     if (o.in_process) throw UsageError("--in-process uses no middleware: --secure does not apply");
@@ -484,6 +486,14 @@ int cmd_run(const RunOptions& o) {
   start("plant", "ffsr-plant", {"--scenario", scenario_path, "--run-id", run_id});
   for (const auto& c : scenario.controllers)
     start(c.id, "ffsr-controller", {"--scenario", scenario_path, "--id", c.id, "--run-id", run_id});
+
+  // --foxglove: the bridge, an observer beside the run (never one of its participants).
+  pid_t bridge_pid = -1;
+  if (o.foxglove) {
+    bridge_pid = spawn(bin + "/ffsr-bridge", {"--run", out, "--port", std::to_string(o.foxglove_port)}, out + "/logs/bridge.log",
+                       Placement{});
+    if (!quiet) std::cout << "ffsr: Foxglove: open ws://127.0.0.1:" << o.foxglove_port << " (logs/bridge.log)\n";
+  }
 
   install_stop_handlers();
   const bool tty = isatty(1);
@@ -591,6 +601,18 @@ int cmd_run(const RunOptions& o) {
     } catch (const std::exception& e) {
       std::cerr << "ffsr: no summary written for the orchestrator: " << e.what() << "\n";
       return exit_status_of(killed ? "fault" : "error");
+    }
+  }
+  if (bridge_pid > 0) {  // it leaves by itself at the run's end; a little grace, then SIGTERM
+    int status = 0;
+    const double until = wall_seconds() + 5;
+    while (waitpid(bridge_pid, &status, WNOHANG) == 0) {
+      if (wall_seconds() > until) {
+        kill(bridge_pid, SIGTERM);
+        waitpid(bridge_pid, &status, 0);
+        break;
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
     }
   }
   int code = WIFEXITED(children[0].status) ? WEXITSTATUS(children[0].status) : 1;
@@ -733,6 +755,16 @@ const CLI::App* deepest(const CLI::App& app) {
   return at;
 }
 
+/// Replaces this process by a tool beside it (ffsr-bridge, ffsr-echo), with these arguments.
+int exec_tool(const std::string& tool, const std::vector<std::string>& args) {
+  const std::string exe = self_dir() + "/" + tool;
+  std::vector<char*> argv{const_cast<char*>(exe.c_str())};
+  for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
+  argv.push_back(nullptr);
+  execv(exe.c_str(), argv.data());
+  throw std::runtime_error("cannot start " + exe + ": " + std::strerror(errno));
+}
+
 int main_(int argc, char** argv) {
   CLI::App app{"ffsr: run and control ffsr-cosim runs (a free-flying space robot: plant, controllers and\n"
                "orchestrator as separate processes over Cyclone DDS).\n"
@@ -757,6 +789,8 @@ int main_(int argc, char** argv) {
   run->add_flag("--in-process", ro.in_process, "plant, orchestrator and controllers in one process, no middleware (the same logs)");
   run->add_flag("--pin-cpus", ro.pin_cpus, "the plant alone on one CPU, the rest on the others (one run on a machine)");
   run->add_option("--log-level", ro.log_level, "spdlog's level in every process")->check(CLI::IsMember(log_levels()));
+  run->add_flag("--foxglove", ro.foxglove, "serve the run live to Foxglove (ffsr bridge) on ws://127.0.0.1:PORT");
+  run->add_option("--foxglove-port", ro.foxglove_port, "the port of --foxglove (default 8765)")->check(whole_at_least(1));
 
   CtlOptions co;
   CLI::App* ctl = app.add_subcommand("ctl", "act on a running run (default: the last one this user started)");
@@ -795,6 +829,21 @@ int main_(int argc, char** argv) {
   CLI::App* init = keys->add_subcommand("init", "a CA, an identity per participant (and launcher, ctl, observer), signed governance and permissions (needs openssl)");
   init->add_option("KEYS_DIR", keys_dir, "the folder to write")->required();
   init->add_option("--scenario", keys_scenario, "the scenario the keys are for")->required();
+
+  // The observers: separate programs beside this one, run with what was given.
+  std::vector<std::string> tool_args;
+  std::string observe_run;
+  CLI::App* bridge = app.add_subcommand("bridge", "serve a running run live over the Foxglove WebSocket protocol (an observer)");
+  bridge->add_option("--run", observe_run, "the run: its id or its results folder (default: the last one)");
+  bridge->add_option("--port", tool_args, "the WebSocket port (default 8765; 0: a free one)")->check(whole_at_least(0))->expected(1);
+  bridge->allow_extras();  // --host, --queue-bytes, --viz-hz ...: ffsr-bridge --help
+  std::string topic;
+  CLI::App* echo = app.add_subcommand("echo", "print a running run's topic as JSON lines or a table, like ros2 topic echo (an observer)");
+  echo->add_option("TOPIC", topic, "state, commands, diagnostics or events")
+      ->required()
+      ->check(CLI::IsMember({"state", "commands", "diagnostics", "events"}));
+  echo->add_option("--run", observe_run, "the run: its id or its results folder (default: the last one)");
+  echo->allow_extras();  // --fields, --format, --count, --controller: ffsr-echo --help
 
   std::string validate_path;
   CLI::App* validate = app.add_subcommand("validate", "check a scenario file and its controllers");
@@ -843,6 +892,14 @@ int main_(int argc, char** argv) {
     return cmd_ctl(co);
   }
   if (keys->parsed()) return cmd_keys(keys_dir, keys_scenario);
+  if (bridge->parsed() || echo->parsed()) {
+    std::vector<std::string> a;
+    if (echo->parsed()) a.push_back(topic);
+    if (!observe_run.empty()) a.insert(a.end(), {"--run", observe_run});
+    if (bridge->parsed() && !tool_args.empty()) a.insert(a.end(), {"--port", tool_args.front()});
+    for (const std::string& x : (bridge->parsed() ? bridge : echo)->remaining()) a.push_back(x);
+    return exec_tool(bridge->parsed() ? "ffsr-bridge" : "ffsr-echo", a);
+  }
   return cmd_validate(validate_path);
 }
 

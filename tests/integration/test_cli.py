@@ -84,4 +84,21 @@ open(os.path.join(other, "keep.txt"), "w").write("mine\n")
 r = h.ffsr("run", PD, "--out", other, "--force", timeout=60)
 h.check(r.returncode == USAGE and os.path.exists(os.path.join(other, "keep.txt")) and "not a results folder" in r.stderr,
         "--force never clears a folder that is not a results folder: " + r.stderr.strip())
+# The observers as verbs: ffsr run --foxglove starts the bridge beside the run (the run's log is
+# the same), ffsr echo and ffsr bridge refuse a bad topic or option as usage errors.
+import socket
+with socket.socket() as sk:
+    sk.bind(("127.0.0.1", 0))
+    port = sk.getsockname()[1]
+fox = os.path.join(d, "foxglove")
+r = h.ffsr("run", PD, "--out", fox, "--no-plot", "--foxglove", "--foxglove-port", str(port), "--run-id", h.run_id("fox"), timeout=180)
+ref = json.load(open(os.path.join(out, "summary.json")))["state_log_sha256"]
+got = json.load(open(os.path.join(fox, "summary.json")))["state_log_sha256"] if os.path.exists(os.path.join(fox, "summary.json")) else None
+log = open(os.path.join(fox, "logs", "bridge.log")).read() if os.path.exists(os.path.join(fox, "logs", "bridge.log")) else ""
+h.check(r.returncode == 0 and ("ws://127.0.0.1:%d" % port) in r.stdout and "ws://" in log and got == ref,
+        "ffsr run --foxglove serves the run on the port it names, and the state log is the same", r.stdout + r.stderr + log)
+for args, says in ((("echo", "nope"), "nope"), (("bridge", "--port", "x"), "x"), (("run", PD, "--in-process", "--foxglove"), "--foxglove")):
+    r = h.ffsr(*args, timeout=30)
+    h.check(r.returncode == USAGE and says in r.stderr, "ffsr %s: a usage error" % " ".join(a.replace(h.ROOT + "/", "") for a in args),
+            r.stderr)
 h.done()
