@@ -34,6 +34,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <optional>
 #include <stdexcept>
 #include <string>
 
@@ -1007,11 +1008,17 @@ PlantSnapshot PlantModel::snapshot() const {
     // Joint 1's reaction (thesis T~_B), which includes the joint-1 motor torque, on a copy
     // so that the integrator's state is not touched: Simbody reports the force on link 1 at
     // its M frame origin (joint 1); the base feels the opposite, moved to the base CM.
-    SimTK::State copy = state;
-    w.system.realize(copy, SimTK::Stage::Acceleration);
-    const SimTK::SpatialVec on_link1 = w.links.front().findMobilizerReactionOnBodyAtMInGround(copy);
-    const SimTK::Vec3 joint1 = w.links.front().getBodyOriginLocation(copy);
-    const SimTK::Vec3 c0 = w.base.getBodyOriginLocation(copy);
+    // The integrator leaves its state realized through accelerations at the end of a step (under
+    // the torques held over it): then no copy is needed.
+    std::optional<SimTK::State> copy;
+    if (state.getSystemStage() < SimTK::Stage::Acceleration) {
+      copy.emplace(state);
+      w.system.realize(*copy, SimTK::Stage::Acceleration);
+    }
+    const SimTK::State& at = copy ? *copy : state;
+    const SimTK::SpatialVec on_link1 = w.links.front().findMobilizerReactionOnBodyAtMInGround(at);
+    const SimTK::Vec3 joint1 = w.links.front().getBodyOriginLocation(at);
+    const SimTK::Vec3 c0 = w.base.getBodyOriginLocation(at);
     s.arm_on_base_force_N = to_array(-on_link1[1]);
     s.arm_on_base_torque_Nm = to_array(-(on_link1[0] + SimTK::cross(joint1 - c0, on_link1[1])));
   }
