@@ -51,7 +51,7 @@ def ffsr_run(bin_dir, scenario, out, tag, in_process=False, reuse=False):
         return s, float(s.get("wall_time_s", float("nan")))
     env = dict(os.environ)
     env.setdefault("CYCLONEDDS_URI", "file://" + os.path.join(ROOT, "configs", "dds", "localhost.xml"))
-    rid = "%s_%s_%d" % ("ch3r", tag, os.getpid())
+    rid = "%s_%s_%d" % ("ch3r", "".join(ch if ch.isalnum() else "_" for ch in tag), os.getpid())
     cmd = [os.path.join(bin_dir, "ffsr"), "run", scenario, "--out", out, "--run-id", rid, "--quiet", "--no-plot"]
     if in_process:
         cmd.append("--in-process")
@@ -87,10 +87,10 @@ class Run:
     def __init__(self, name, label, scenario_file, out, summary, wall, summary_ip=None, wall_ip=None):
         self.name, self.label, self.file, self.out = name, label, scenario_file, out
         self.summary, self.wall, self.summary_ip, self.wall_ip = summary, wall, summary_ip, wall_ip
-        try:
+        if isinstance(scenario_file, dict):  # a variant written under results/ch3/scenarios/
+            self.scenario, self.file = scenario_file, "results/ch3/scenarios/%s.json" % name
+        else:
             self.scenario = config(scenario_file)
-        except FileNotFoundError:  # a --reuse of folders whose scenario is gone
-            self.scenario = {}
         self.s = read_columns(os.path.join(out, "state.csv"))
         self.d = {}
         for f in os.listdir(out):
@@ -336,6 +336,19 @@ def main():
             raise RuntimeError("%s: multi-process and in-process state logs differ: %s vs %s"
                                % (name, s_mp["state_log_sha256"], s_ip["state_log_sha256"]))
         runs[name] = Run(name, label, f, out, s_mp, w_mp, s_ip, w_ip)
+    # R9: delta_f swept by 100x around (b)'s 0.01 N m/s, multi-process only
+    for df in (0.001, 0.1):
+        name = "b_delta_f_%g" % df
+        v = config("ch3_b_cimsmc.json")
+        att = next(ctl for ctl in v["controllers"] if ctl["id"] == "attitude")
+        att.setdefault("params", {})["delta_f_Nm_s"] = [df] * 3
+        os.makedirs(os.path.join(RESULTS, "scenarios"), exist_ok=True)
+        path = os.path.join(RESULTS, "scenarios", name + ".json")
+        with open(path, "w") as f:
+            json.dump(v, f, indent=1)
+        s_mp, w_mp = ffsr_run(bin_dir, path, os.path.join(RESULTS, name), name, reuse=args.reuse)
+        print("  %-5s multi-process %6.1f s" % (name, w_mp), flush=True)
+        runs[name] = Run(name, "(b), delta_f %g N m/s" % df, v, os.path.join(RESULTS, name), s_mp, w_mp)
     wall_all = time.time() - t_all
     kept = kept_sections()
     five = [runs[n] for n, _, _ in RUNS]
@@ -398,7 +411,8 @@ def main():
               "sign changes /s per wheel of tau_wc (2nd half) (a) > 2 x (b); total variation",
               "sign changes %.2f vs %.3f /s (x%.0f); TV %.3g vs %.3g N m/s (x%.0f)"
               % (ma["sc_half"], mb["sc_half"], ratio(ma["sc_half"], mb["sc_half"]), ma["tv_half"], mb["tv_half"], ratio(ma["tv_half"], mb["tv_half"])),
-              verdict(r3)))
+              verdict(r3) + "; (b)'s few crossings are its small sampled twisting ripple where its mean torque is near zero "
+              "(the zoom of Fig 3.14)"))
     r4 = ma["E_tot"] > 2 * mb["E_tot"] and bool(np.all(ma["E_end"] > mb["E_end"]))
     R.append(("R4", "SMC consumes much more wheel energy", "E(a) > 2 E(b), and E_i(a) > E_i(b) for each wheel",
               "%s vs %s (x%.1f); per wheel (a) [%s] vs (b) [%s] kJ"
@@ -425,8 +439,12 @@ def main():
               "(e) %s vs (d) %s; sign changes %.2f vs %.3f /s; max error t >= 500 s %.4f vs %.4f deg"
               % (fmt_t(me["settle"]), fmt_t(md["settle"]), me["sc_half"], md["sc_half"], me["err_after_500"], md["err_after_500"]),
               verdict(r8)))
-    R.append(("R9", "delta_f barely affects CIMSMC", "settling at delta_f 0.001 vs 0.1",
-              "not run on the product plant (reference simulation: < 10 %, see Decisions)", "**not checked here**"))
+    m9 = [runs["b_delta_f_%g" % df].m for df in (0.001, 0.1)]
+    r9 = all(np.isfinite(x["settle"]) for x in m9) and abs(m9[0]["settle"] - m9[1]["settle"]) <= 0.1 * mb["settle"]
+    R.append(("R9", "delta_f barely affects CIMSMC", "(b) at delta_f 0.001 and 0.1 N m/s (100x): settling within 10 % of (b)'s",
+              "settling %s (0.001), %s (0.01, (b)), %s (0.1); energy %s, %s, %s"
+              % (fmt_t(m9[0]["settle"]), fmt_t(mb["settle"]), fmt_t(m9[1]["settle"]), kj(m9[0]["E_tot"]), kj(mb["E_tot"]), kj(m9[1]["E_tot"])),
+              verdict(r9)))
     r10 = np.isfinite(mb["settle"]) and mb["settle"] < md["settle"] and abs(md["E_tot"] - mb["E_tot"]) / mb["E_tot"] <= 0.25
     R.append(("R10", "CIMSMC responds faster than SQC2S (d) at comparable energy", "t_settle(b) < t_settle(d); E(d) within 25 % of E(b)",
               "%s vs %s; %s vs %s (%+.1f %%)" % (fmt_t(mb["settle"]), fmt_t(md["settle"]), kj(mb["E_tot"]), kj(md["E_tot"]),
@@ -437,7 +455,7 @@ def main():
               "t_settle(e) <= 1.1 t_settle(b); E(e) > E(b); (e) sign changes > 2 x (b)",
               "%s vs %s; %s vs %s; sign changes %.2f vs %.3f /s" % (fmt_t(me["settle"]), fmt_t(mb["settle"]), kj(me["E_tot"]), kj(mb["E_tot"]),
                                                                 me["sc_half"], mb["sc_half"]),
-              verdict(r11)))
+              verdict(r11) + ("; (e) is not just comparable but faster than (b)" if me["settle"] < 0.9 * mb["settle"] else "")))
     r12 = r3 and r5 and r10
     R.append(("R12", "TASMC: no chattering, smooth torques, faster than SQC2S at comparable energy, copes with the J change under saturation",
               "R3 and R5 and R10", "R3 %s, R5 %s, R10 %s; voltage-saturated steps (b): %.1f %%" %
@@ -457,10 +475,11 @@ def main():
     w("")
     w("Generated by `scripts/ch3_results.py %s`%s from fresh runs of the product runtime: the five scenarios (a)-(e) "
       "and (b) in the thesis's one-body form, each multi-process (`ffsr run SCENARIO --out DIR --quiet --no-plot`: orchestrator, "
-      "plant and one process per controller over Cyclone DDS) and again `--in-process`; %d runs, %.0f s of wall time in all. "
+      "plant and one process per controller over Cyclone DDS) and again `--in-process`, and (b) at delta_f 0.001 and 0.1 N m/s "
+      "(multi-process, for R9); %d runs, %.0f s of wall time in all. "
       "Raw results: `results/ch3/` (not committed). Thesis: seed L1609-3715 (Chapter 3) and L8503-8800 (Appendix A); spec "
       "`03_deploying_spacecraft.md` (§9 R1-R13, §10 signals, §13 findings); issue 13."
-      % (rel_bin, " --reuse (page re-written from existing result folders)" if args.reuse else "", 2 * len(runs), wall_all))
+      % (rel_bin, " --reuse (page re-written from existing result folders)" if args.reuse else "", sum(2 if r.summary_ip else 1 for r in runs.values()), wall_all))
     w("")
     w("## Status")
     w("")
@@ -475,6 +494,9 @@ def main():
       "and `magnetic_unloading` on `magnetorquers`, at 10 Hz;")
     w("  - this page's script and the integration test `tests/integration/test_chapter3.py` (five full 4000 s runs "
       "in-process and one multi-process run of (b) checked bit-identical).")
+    w("- **Outcome:** %s of R1-R13 reproduced on the multibody plant; not reproduced: %s (the table below says why)."
+      % (", ".join(r[0] for r in R if "**reproduced" in r[4] and "not" not in r[4]),
+         ", ".join(r[0] + ("'s dipole bound" if r[0] == "R1" else "") for r in R if "not" in r[4]) or "none"))
     w("- **Every multi-process state log is bit-identical to its in-process twin** (`state_log_sha256`, table below).")
     w("- **The multibody plant is not the thesis's plant.** Uncontrolled, opening B2 by 180 deg turns B1 back by about "
       "90 deg: the hinge's reaction is a large internal torque the wheels must absorb. The thesis's one-body J(t) leaves "
@@ -540,7 +562,17 @@ def main():
                    ("peak |Omega_i|", lambda m: "%.0f rad/s" % m["speed_max"])]:
         w("| %s | %s | %s |" % (lab.replace("|", "\\|"), f(mb), f(mt)))
     w("")
-    w(COMPARISON_NOTE(mb, mt))
+    w(COMPARISON_NOTE(b, tf))
+    w("")
+    w("## What is left")
+    w("")
+    w("- Run on the product plant only through the reference simulation so far: the literal J_w = J_m option "
+      "(Decisions §11.1), the 100 Hz control rate (§13.8), the clamp sweep (§13.1), the delta_bar sweep and the printed "
+      "SQC2S gain (§13.2).")
+    w("- R9 is checked here (two extra runs of (b)), not in `tests/integration/test_chapter3.py`, which keeps to "
+      "the five runs and one multi-process run.")
+    w("- R11's premise (SQC2S needs to chatter to match CIMSMC's settling) is not tested: (e) already settles in "
+      "half (b)'s time, and no smooth-but-fast delta_bar was run on the product plant.")
     w("")
     w("## Figures")
     w("")
@@ -554,14 +586,33 @@ def main():
     w(kept)
     with open(PAGE, "w") as f:
         f.write("\n".join(L).rstrip() + "\n")
-    print("wrote %s (%d runs, %.0f s)" % (os.path.relpath(PAGE, ROOT), 2 * len(runs), wall_all))
+    print("wrote %s (%d runs, %.0f s)" % (os.path.relpath(PAGE, ROOT), sum(2 if r.summary_ip else 1 for r in runs.values()), wall_all))
 
 
-def COMPARISON_NOTE(mb, mt):
-    return ("The two forms differ in what the wheels must absorb: in the multibody plant the hinge's reaction torque "
-            "(B2's relative angular momentum about the hinge) enters B1 and the controller must cancel it with wheel "
-            "momentum; the one-body form has only J' omega. Max |H_i|: %.2f N m s (multibody) against %.2f N m s (thesis form); "
-            "energy %s against %s." % (mb["H_max"], mt["H_max"], kj(mb["E_tot"]), kj(mt["E_tot"])))
+# The reference simulation's (b) over 0-4000 s (the page's kept "Reference" section and Decisions §13.3)
+REF_B = {"settle": 383.5, "E_tot": 44.0e3, "H_max": 19.7, "H_max_500": 7.6, "M_max": 883.0, "M_max_500": 517.0}
+
+
+def COMPARISON_NOTE(b, tf):
+    mb, mt = b.m, tf.m
+    Hb = np.max(np.abs(b.J_w * at_time(b.t, wheels(b, "wheel_speed_"), 2000.0)))
+    Ht = np.max(np.abs(tf.J_w * at_time(tf.t, wheels(tf, "wheel_speed_"), 2000.0)))
+    return "\n".join([
+        "- **Regulation and energy hardly differ.** Settling %s (multibody) against %s (thesis form); energy %s against %s "
+        "(%+.1f %%). The 5 deg slew of the first ~400 s dominates both, and the deployment is slow (hinge rate at most "
+        "pi/2000 = 1.6e-3 rad/s at 2000 s)." % (fmt_t(mb["settle"]), fmt_t(mt["settle"]), kj(mb["E_tot"]), kj(mt["E_tot"]),
+                                                 100 * (mb["E_tot"] - mt["E_tot"]) / mt["E_tot"]),
+        "- **The wheel momentum and the dipole during the deployment differ.** In the multibody plant the hinge's reaction "
+        "torque (B2's momentum relative to B1) acts on B1 and the wheels take it up; the one-body form has only the J' omega "
+        "term. For t >= 500 s: max |H_i| %.2f against %.2f N m s, max |M_i| %.0f against %.0f A m²; at mid-deployment "
+        "(2000 s, the largest hinge rate) the largest |H_i| is %.2f against %.2f N m s. The magnetic unloading dumps the "
+        "difference, so it never comes near the 30 N m s bound." % (mb["H_max_500"], mt["H_max_500"], mb["M_max_500"], mt["M_max_500"], Hb, Ht),
+        "- **The thesis form reproduces the reference simulation of the unit tests** (a separate RK4 code): settling %s "
+        "(reference %.1f s), energy %s (%.1f kJ), max |H_i| %.1f / %.1f N m s (%.1f / %.1f), max |M_i| %.0f / %.0f A m² "
+        "(%.0f / %.0f), whole run / t >= 500 s."
+        % (fmt_t(mt["settle"]), REF_B["settle"], kj(mt["E_tot"]), REF_B["E_tot"] / 1e3, mt["H_max"], mt["H_max_500"],
+           REF_B["H_max"], REF_B["H_max_500"], mt["M_max"], mt["M_max_500"], REF_B["M_max"], REF_B["M_max_500"]),
+    ])
 
 
 KEPT = ("## Decisions", "## Reference", "## What the unit tests assert")
