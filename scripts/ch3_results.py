@@ -48,7 +48,8 @@ def ffsr_run(bin_dir, scenario, out, tag, in_process=False, reuse=False):
     if reuse and os.path.exists(os.path.join(out, "summary.json")):
         with open(os.path.join(out, "summary.json")) as f:
             s = json.load(f)
-        return s, float(s.get("wall_time_s", float("nan")))
+        if s.get("end_reason") == "completed":
+            return s, float(s.get("wall_time_s", float("nan")))
     env = dict(os.environ)
     env.setdefault("CYCLONEDDS_URI", "file://" + os.path.join(ROOT, "configs", "dds", "localhost.xml"))
     rid = "%s_%s_%d" % ("ch3r", "".join(ch if ch.isalnum() else "_" for ch in tag), os.getpid())
@@ -277,12 +278,13 @@ def fig_euler_zoom(runs):
             k = run.t <= 800
             axs[r, 1].plot(run.t[k], x[k], lw=0.8)
         axs[r, 1].set_ylim(-0.5, 0.5)
-        for ax in axs[r]:
+        for ax, right in zip(axs[r], (run.t[-1], 800)):
             ax.axhline(BAND_DEG, color="k", ls=":", lw=0.7)
             ax.axhline(-BAND_DEG, color="k", ls=":", lw=0.7)
             ax.grid(alpha=0.3)
-            if np.isfinite(run.m["settle"]):
+            if np.isfinite(run.m["settle"]) and run.m["settle"] <= right:
                 ax.axvline(run.m["settle"], color="0.5", ls="--", lw=0.8)
+        axs[r, 1].set_xlim(0, 800)
         axs[r, 0].set_ylabel("error (deg)", fontsize=8)
         axs[r, 0].set_title("%s: settles at %s" % (run.label, fmt_t(run.m["settle"])), fontsize=9, loc="left")
         axs[r, 1].set_title("0-800 s, +-0.5 deg (dotted: 0.1 deg)", fontsize=8)
@@ -431,8 +433,10 @@ def main():
               "largest component change %.0f kg m²; R5 %s" % (dJ, "holds" if r5 else "does not hold"),
               verdict(r5, "reproduced (as R5)", "not reproduced (R5 fails)")))
     r7 = np.isfinite(mb["settle"]) and md["settle"] > mb["settle"] and md["sc_half"] < 0.1 * max(ma["sc_half"], 1e-12)
-    R.append(("R7", "SQC2S with smaller delta_bar: smooth torques, slower regulation", "(d) settles after (b); (d) sign changes < 1/10 of (a)'s",
-              "(d) %s vs (b) %s; sign changes %.3f /s (TV %.2g N m/s)" % (fmt_t(md["settle"]), fmt_t(mb["settle"]), md["sc_half"], md["tv_half"]),
+    R.append(("R7", "SQC2S with smaller delta_bar: smooth torques, degraded state errors (slower)",
+              "(d) settles after (b); (d) sign changes < 1/10 of (a)'s",
+              "(d) %s vs (b) %s; sign changes %.3f /s (TV %.2g N m/s); max error t >= 500 s %.3f deg against (b)'s %.4f deg"
+              % (fmt_t(md["settle"]), fmt_t(mb["settle"]), md["sc_half"], md["tv_half"], md["err_after_500"], mb["err_after_500"]),
               verdict(r7)))
     r8 = me["settle"] < md["settle"] and me["sc_half"] > 10 * max(md["sc_half"], 1e-3)
     R.append(("R8", "SQC2S with larger delta_bar: faster, smaller errors, torques not smooth", "(e) settles before (d); (e) sign changes > 10 x (d)",
@@ -495,13 +499,13 @@ def main():
     w("  - this page's script and the integration test `tests/integration/test_chapter3.py` (five full 4000 s runs "
       "in-process and one multi-process run of (b) checked bit-identical).")
     w("- **Outcome:** %s of R1-R13 reproduced on the multibody plant; not reproduced: %s (the table below says why)."
-      % (", ".join(r[0] for r in R if "**reproduced" in r[4] and "not" not in r[4]),
-         ", ".join(r[0] + ("'s dipole bound" if r[0] == "R1" else "") for r in R if "not" in r[4]) or "none"))
+      % (", ".join(r[0] for r in R if "**not " not in r[4]),
+         ", ".join(r[0] + ("'s dipole bound" if r[0] == "R1" else "") for r in R if "**not " in r[4]) or "none"))
     w("- **Every multi-process state log is bit-identical to its in-process twin** (`state_log_sha256`, table below).")
     w("- **The multibody plant is not the thesis's plant.** Uncontrolled, opening B2 by 180 deg turns B1 back by about "
       "90 deg: the hinge's reaction is a large internal torque the wheels must absorb. The thesis's one-body J(t) leaves "
-      "it out, and so did the reference simulation of the unit tests. Wheel momentum and energy therefore differ from "
-      "the reference simulation; both forms are reported for (b).")
+      "it out, and so did the reference simulation of the unit tests. On (b) this changes the settling time and the "
+      "energy little, the wheel momentum and the dipole during the deployment more; both forms are reported for (b).")
     w("")
     w("## Runs")
     w("")
