@@ -109,19 +109,25 @@ def finding(key, holds, message):
 
 
 # ---------------------------------------------------------------------------------------
-print("Chapter 3, (a)-(e) over 0-4000 s in one process")
+print("Chapter 3, (a)-(e) over 0-4000 s in one process, two at a time (one per core)")
 M, S = {}, {}
-for name, f in RUNS:
-    out = os.path.join(d, name)
-    t0 = time.time()
-    code, summary, text = h.run(cfg(f), out, "--in-process", tag="ch3" + name, timeout=900)
+pending = list(RUNS)
+running = []
+while pending or running:
+    while pending and len(running) < 2:
+        name, f = pending.pop(0)
+        p, _ = h.start_run(cfg(f), os.path.join(d, name), "--in-process", tag="ch3" + name)
+        running.append((name, f, p, time.time()))
+    name, f, p, t0 = running.pop(0)
+    stdout, stderr = p.communicate(timeout=1200)
     wall = time.time() - t0
-    ok = code == 0 and summary and summary["end_reason"] == "completed" and summary["steps"] == 40000
-    h.check(ok, "(%s) %s completes 40000 steps in-process (%.1f s wall)" % (name, f, wall), text)
+    summary = h.read_summary(os.path.join(d, name))
+    ok = p.returncode == 0 and summary and summary["end_reason"] == "completed" and summary["steps"] == 40000
+    h.check(ok, "(%s) %s completes 40000 steps in-process (%.1f s wall)" % (name, f, wall), stdout + stderr)
     if not ok:
         h.done()
     S[name] = summary
-    M[name] = metrics(out, spin_inertia(cfg(f)))
+    M[name] = metrics(os.path.join(d, name), spin_inertia(cfg(f)))
 
 print("(b) over real processes and DDS")
 t0 = time.time()
