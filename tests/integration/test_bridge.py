@@ -1,6 +1,6 @@
 """ffsr-bridge, the Foxglove WebSocket bridge, read by the reference client (@foxglove/ws-protocol's
 FoxgloveClient over `ws`, in node; installed by scripts/setup.sh --tests into .tools/foxglove):
-a pd_reach run started paused, the bridge joined to it, the client subscribed, then the run
+a run of the default scenario (the mission, 21894 steps) started paused, the bridge joined to it, the client subscribed, then the run
 resumed. The client receives every step 0..N on /ffsr/state (step 0, sent before the bridge
 joined, from the run's state.csv), each equal to its state.csv row; /tf and /scene are advertised
 and delivered; the bridge exits by itself at the run's end; and the run's state log is the one of
@@ -18,7 +18,7 @@ import time
 import harness as h
 
 d = h.scratch("bridge")
-SCENARIO = os.path.join(h.ROOT, "configs", "pd_reach.json")
+SCENARIO = os.path.join(h.ROOT, "configs", "default.json")
 NODE_PATH = os.path.join(h.ROOT, ".tools", "foxglove", "node_modules")
 CLIENT = os.path.join(h.ROOT, "tests", "tools", "foxglove_client.mjs")
 h.check(all(os.path.isdir(os.path.join(NODE_PATH, m)) for m in ("@foxglove/ws-protocol", "ws")),
