@@ -3,6 +3,7 @@ line naming the file and the key, before any process starts; commands from stran
 runs or stale steps are rejected, counted per sender and logged once, never applied; Ctrl-C
 leaves a summary saying `stopped` and a complete state.csv."""
 import copy
+import json
 import os
 import signal
 import subprocess
@@ -33,6 +34,31 @@ bad("missing_key", lambda s: s["robot"]["base"].pop("mass_kg"), "robot.base")
 bad("wrong_type", lambda s: s.__setitem__("dt_s", "fast"), "dt_s")
 bad("negative_mass", lambda s: s["robot"]["links"][1].__setitem__("mass_kg", -10), "robot.links[1].mass_kg")
 bad("unknown_controller_type", lambda s: s["controllers"][0].__setitem__("type", "magic_pd"), "controllers[0].type")
+
+# The spacecraft description (Chapter 3's deploying satellite): each wrong key named at load.
+with open(os.path.join(h.ROOT, "configs", "ch3_b_cimsmc.json")) as f:
+    ch3 = json.load(f)
+
+
+def bad3(name, mutate, key):
+    s = copy.deepcopy(ch3)
+    mutate(s)
+    refused(name, h.write_scenario(d, name, s), key)
+
+
+def three_wheels(s):
+    s["robot"]["wheels"].pop()
+    s["initial_state"]["wheel_speeds_rad_s"].pop()
+
+
+bad3("ch3_zero_axis", lambda s: s["robot"]["wheels"][1].__setitem__("axis", [0, 0, 0]), "robot.wheels[1].axis")
+bad3("ch3_three_wheels", three_wheels, "robot.wheels")
+bad3("ch3_negative_resistance", lambda s: s["robot"]["wheels"][2]["motor"].__setitem__("resistance_ohm", -1.3),
+     "robot.wheels[2].motor.resistance_ohm")
+bad3("ch3_profile_past_180", lambda s: s["robot"]["appendages"][0]["profile"].__setitem__("final_angle_deg", 200),
+     "robot.appendages[0].profile.final_angle_deg")
+bad3("ch3_profile_below_0", lambda s: s["robot"]["appendages"][0]["profile"].__setitem__("initial_angle_deg", -5),
+     "robot.appendages[0].profile.initial_angle_deg")
 bad("unknown_channel", lambda s: s["phases"][0]["assign"].__setitem__("thrusters", "joint_pd"), "phases[0].assign")
 bad("unknown_controller_id", lambda s: s["phases"][1]["assign"].__setitem__("joints", "ghost"), "phases[1].assign.joints")
 def no_way_out(s):
