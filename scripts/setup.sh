@@ -48,15 +48,18 @@ bash scripts/check_tools.sh "$([ "$tests" = 1 ] && echo test || echo run)"
 
 if [ "$tests" = 1 ]; then
   # The reference MCAP reader (@mcap/core, npm) that tests/integration/test_mcap.py checks
-  # run.mcap with, and the zstd decompressor Foxglove gives it for the chunks. Nothing else
-  # needs them: a failure here only fails that test, loudly.
+  # run.mcap with, the zstd decompressor Foxglove gives it for the chunks, and Foxglove's own
+  # decoders of the CDR state channel (its omgidl schema: @foxglove/omgidl-parser, and
+  # @foxglove/omgidl-serialization's MessageReader). Nothing else needs them: a failure here only
+  # fails that test, loudly.
   MCAP_JS=.tools/mcap/node_modules
-  if [ ! -d "$MCAP_JS/@mcap/core" ] || [ ! -d "$MCAP_JS/@foxglove/wasm-zstd" ]; then
-    step "@mcap/core and @foxglove/wasm-zstd from npm (for test_mcap)"
+  if [ ! -d "$MCAP_JS/@mcap/core" ] || [ ! -d "$MCAP_JS/@foxglove/wasm-zstd" ] ||
+     [ ! -d "$MCAP_JS/@foxglove/omgidl-parser" ] || [ ! -d "$MCAP_JS/@foxglove/omgidl-serialization" ]; then
+    step "@mcap/core, @foxglove/wasm-zstd and the omgidl decoders from npm (for test_mcap)"
     mkdir -p .tools/mcap
     (cd .tools/mcap && timeout 300 npm install --no-audit --no-fund --loglevel=error @mcap/core@2.2.2 \
-      @foxglove/wasm-zstd@1.0.1 >/dev/null) ||
-      echo "setup: warning: could not install @mcap/core or @foxglove/wasm-zstd from npm; test_mcap will fail"
+      @foxglove/wasm-zstd@1.0.1 @foxglove/omgidl-parser@1.1.0 @foxglove/omgidl-serialization@1.0.3 >/dev/null) ||
+      echo "setup: warning: could not install @mcap/core, @foxglove/wasm-zstd or the omgidl decoders from npm; test_mcap will fail"
   fi
   # The reference Foxglove WebSocket client (@foxglove/ws-protocol's FoxgloveClient) and the
   # `ws` package it runs over in node, which tests/integration/test_bridge.py reads ffsr-bridge with.

@@ -301,8 +301,10 @@ Recorder::Recorder(const std::string& dir, const Scenario& scenario, bool mcap)
   split_header(header, state_names_, units);
   if (mcap) {
     mcap_ = std::make_unique<McapWriter>(dir + "/run.mcap", "", "ffsr-cosim");
-    mcap_state_ = mcap_->add_channel(mcap_->add_schema("ffsr.State", "jsonschema", row_schema("ffsr.State", state_names_, units, {"phase"})),
-                                     "/ffsr/state", "json", {{"scenario", scenario.name}});
+    // The State as it travelled: its CDR bytes (the encapsulation header included) under the
+    // wire's own IDL, which Foxglove decodes natively (docs/interface.md "run.mcap").
+    mcap_state_ = mcap_->add_channel(mcap_->add_schema(wire::kStateIdlName, "omgidl", wire::idl_text()), "/ffsr/state", "cdr",
+                                     {{"scenario", scenario.name}});
     const std::string command_schema =
         nlohmann::json{{"title", "ffsr.Command"},
                        {"type", "object"},
@@ -420,7 +422,9 @@ void Recorder::write_state(const wire::StateMsg& state) {
   const std::string row = state_csv_row(state);
   state_->append(row);
   const auto t = static_cast<uint64_t>(std::max<int64_t>(0, state.header.t_ns));
-  if (mcap_) mcap_->message(mcap_state_, t, t, json_from_row(state_names_, row, "phase"));
+  // Received over DDS: the bytes that arrived; made in this process (a run in one process):
+  // Cyclone's serializer on it, the bytes the plant's writer would have sent.
+  if (mcap_) mcap_->message(mcap_state_, t, t, state.cdr ? *state.cdr : wire::state_cdr(state));
 }
 
 void Recorder::write_command(const wire::CommandMsg& command, const std::string& role, double t_s) {

@@ -39,6 +39,9 @@ struct StateMsg {
   Assignment assignment;
   uint32_t applied_grant_revision = 0;  // of Grant{k-1}, the one the plant applied over step k-1
   PlantSnapshot plant;
+  /// The sample as it arrived, serialized (as state_cdr() describes): set by Reader<StateMsg>::take,
+  /// null for a State made in this process. Shared: copies of the message do not copy it.
+  std::shared_ptr<const std::string> cdr;
 };
 
 struct ChannelCommand {
@@ -304,6 +307,20 @@ class Reader {
 template <class Msg>
 const char* topic_name();
 
+/// The IDL of the wire interface (idl/ffsr.idl, embedded at build time): run.mcap's `omgidl`
+/// schema for its CDR channels.
+const char* idl_text();
+/// The schema name of State in that IDL, as an omgidl reader resolves it.
+inline constexpr const char* kStateIdlName = "ffsr_wire::State";
+
+/// A State sample serialized exactly as the plant's writer puts it on the wire: the 4-byte
+/// encapsulation header (CDR_LE: 00 01, then the options, whose last byte is the count of
+/// padding bytes at the end) and the little-endian XCDR1 body that Cyclone DDS's own serializer
+/// (dds_stream_write_sample) makes from the idlc type, padded to 4 bytes. Needs no Domain: a run in one
+/// process records its States with it. It equals the bytes a DDS reader receives: tests/integration/test_mcap.py compares a
+/// run in one process (which records state_cdr) with the same run over DDS (which records
+/// StateMsg::cdr) byte by byte.
+std::string state_cdr(const StateMsg& state);
 /// The localhost-only configuration the project ships, used when CYCLONEDDS_URI is unset.
 std::string default_dds_config_path();
 
