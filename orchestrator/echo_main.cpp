@@ -12,6 +12,7 @@
 #include <iomanip>
 #include <iostream>
 #include <map>
+#include <set>
 #include <sstream>
 
 #include "ffsr/cli.hpp"
@@ -118,7 +119,14 @@ int run_echo(const Args& args) {
   Printer printer(fields, format == "table");
   observe::GapCounter state_gaps;
   std::map<std::string, observe::GapCounter> stream_gaps;  // commands, diagnostics: per controller (and channel)
-  wire::Assignment assignment;
+  // A command for step k answers State{k}; its role comes from State{k}'s assignment. The two
+  // topics may arrive in either order, so a command waits here until State{k+1} has come: the
+  // plant publishes it only once every active command of step k is in, so by then the step's
+  // commands are all here, and they are printed in step order. (A command older than the first
+  // state seen, of a late joiner, takes that first state's assignment.)
+  std::map<int64_t, wire::Assignment> assignments;  // the recent states' assignments, by step
+  int64_t last_state_step = -1;
+  std::vector<wire::CommandMsg> held;
   bool diagnostics_checked = false;
   std::vector<Record> first_diagnostics;
   auto check_diagnostics = [&] {
@@ -136,15 +144,51 @@ int run_echo(const Args& args) {
   while (!g_stop_requested && !enough() && !observer.over(1.0)) {
     observe::RunObserver::Batch b = observer.wait(0.1);
     for (const auto& s : b.states) {
-      assignment = s.assignment;
+      assignments[s.header.step] = s.assignment;
+      last_state_step = std::max(last_state_step, s.header.step);
+      while (assignments.size() > 4096) assignments.erase(assignments.begin());
       if (topic != "state" || enough()) continue;
       state_gaps.add(s.header.step);
       const std::string text = observe::state_json(names, s);
       printer.print(fields.empty() && format == "json" ? Record() : Record::parse(text), &text);
     }
+    // The commands whose state has come, in step order; the others wait (all of them at the end).
+    for (auto& c : b.commands) held.push_back(std::move(c));
+    std::stable_sort(held.begin(), held.end(), [](const wire::CommandMsg& x, const wire::CommandMsg& y) {
+      return x.header.step < y.header.step;
+    });
+    const bool over = observer.over(0.0);
+    // A step is complete when every controller State{k} names (active or shadow) has sent its
+    // command for it, or, failing that, once State{k+3} is in.
+    auto complete = [&](int64_t step) {
+      if (over || step < last_state_step - 2) return true;
+      const auto a = assignments.find(step);
+      if (a == assignments.end() || step >= last_state_step) return false;
+      for (const auto& ch : a->second) {
+        std::vector<std::string> who = ch.shadows;
+        if (ch.active.rfind("$", 0) != 0) who.push_back(ch.active);
+        for (const auto& id : who)
+          if (std::none_of(held.begin(), held.end(), [&](const wire::CommandMsg& c) {
+                return c.header.step == step && c.header.writer_id == id;
+              }))
+            return false;
+      }
+      return true;
+    };
+    std::vector<wire::CommandMsg> ready;
+    size_t k = 0;
+    while (k < held.size() && complete(held[k].header.step)) {
+      const int64_t step = held[k].header.step;
+      for (; k < held.size() && held[k].header.step == step; ++k) ready.push_back(held[k]);
+    }
+    held.erase(held.begin(), held.begin() + static_cast<std::ptrdiff_t>(k));
     if (topic == "commands" || topic == "diagnostics")
-      for (const auto& c : b.commands) {
+      for (const auto& c : ready) {
         if (enough()) continue;
+        auto found = assignments.upper_bound(c.header.step);  // the state of step c, or the last before it
+        const wire::Assignment assignment = assignments.empty()            ? wire::Assignment{}
+                                            : found == assignments.begin() ? found->second
+                                                                           : std::prev(found)->second;
         if (topic == "commands") {
           if (!controller.empty() && c.header.writer_id != controller) continue;
           for (const auto& r : observe::command_records(c, assignment)) {
@@ -159,8 +203,16 @@ int run_echo(const Args& args) {
         stream_gaps[c.header.writer_id].add(c.header.step);
         // The fields are checked against every controller's diagnostics of the first step seen,
         // once a later step shows they have all come; till then they wait.
-        if (!diagnostics_checked && !first_diagnostics.empty() && c.header.step > first_diagnostics[0]["step"].get<int64_t>())
-          check_diagnostics();
+        if (!diagnostics_checked && !first_diagnostics.empty() && c.header.step > first_diagnostics[0]["step"].get<int64_t>()) {
+          // A late joiner's first step may hold only some controllers' commands (the others' had
+          // left the reader's history): the fields come from a step that has them all.
+          std::set<std::string> have, want;
+          for (const auto& d : first_diagnostics) have.insert(d["controller"].get<std::string>());
+          for (const auto& ch : assignment)
+            if (ch.active.rfind("$", 0) != 0) want.insert(ch.active);
+          if (std::includes(have.begin(), have.end(), want.begin(), want.end()) || over) check_diagnostics();
+          else first_diagnostics.clear();
+        }
         if (!diagnostics_checked) first_diagnostics.push_back(r);
         else if (!enough()) printer.print(r);
       }
