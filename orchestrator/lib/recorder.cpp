@@ -297,8 +297,6 @@ Recorder::Recorder(const std::string& dir, const Scenario& scenario, bool mcap)
   if (scenario.target) header.insert(header.size() - 1, kTargetColumns);
   if (has_spacecraft_block(scenario)) header.insert(header.size() - 1, spacecraft_columns(scenario.robot));
   state_->append(header);
-  std::vector<std::string> units;
-  split_header(header, state_names_, units);
   if (mcap) {
     mcap_ = std::make_unique<McapWriter>(dir + "/run.mcap", "", "ffsr-cosim");
     // The State as it travelled: its CDR bytes (the encapsulation header included) under the

@@ -1,7 +1,8 @@
 // The results folder of a run: state.csv (one row per step, `name {unit}` header),
 // commands.csv, diagnostics_<controller>.csv, events.jsonl, summary.json, and run.mcap (the
-// same state, commands, diagnostics and events as JSON messages in the MCAP robotics log
-// format, for Foxglove, PlotJuggler or the mcap tools). Rows reach the files whole and at least
+// same in the MCAP robotics log format, for Foxglove, PlotJuggler or the mcap tools: the State
+// as the CDR bytes that travelled, under the IDL as an omgidl schema; commands, diagnostics and
+// events as JSON). Rows reach the files whole and at least
 // every 0.2 s (RowFile), so a run that dies keeps its recording up to the last flush (run.mcap:
 // up to its last chunk, at most about a second older; McapWriter), and a reader never finds half
 // a row. A write that fails (a full disk, EIO) is io_error(): the run must end, and
@@ -146,7 +147,6 @@ class Recorder {
     uint16_t mcap_channel = 0;
   };
   std::unique_ptr<McapWriter> mcap_;
-  std::vector<std::string> state_names_;  // state.csv columns without their units
   uint16_t mcap_state_ = 0, mcap_commands_ = 0, mcap_events_ = 0;
   std::map<std::string, DiagnosticsFile> diagnostics_;
   Sha256 state_hash_;
