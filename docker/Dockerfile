@@ -30,6 +30,11 @@ COPY orchestrator orchestrator
 # CMake copies the overview plotter beside the programs (the image has no matplotlib: a run in
 # it says so, or takes --no-plot).
 COPY scripts/overview_plot.py scripts/overview_plot.py
+# The version (`ffsr --version`, run.json): the image has no .git, so the host gives it
+# (scripts/container_image.sh passes git describe; "unknown" otherwise).
+COPY scripts/version.cmake scripts/version.cmake
+ARG FFSR_VERSION=unknown
+ENV FFSR_VERSION=${FFSR_VERSION}
 # Only the four programs; the test suite runs on the host.
 RUN cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release -DFFSR_BUILD_TESTS=OFF >/dev/null \
  && cmake --build build -j"$(nproc)" --target ffsr ffsr-plant ffsr-controller ffsr-orchestrator

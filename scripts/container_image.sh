@@ -72,7 +72,7 @@ for target in build final; do
   # cpu-shares: a build container is one cgroup, which the kernel weighs like a single host
   # process; give it the weight of the nproc compiler processes it runs, or a loaded machine
   # starves it several times more than a build on the host.
-  args=(build --network host --layers --cpu-shares "$((1024 * $(nproc)))" --build-arg "BASE=$BASE" -f docker/Dockerfile)
+  args=(build --network host --layers --cpu-shares "$((1024 * $(nproc)))" --build-arg "BASE=$BASE" --build-arg "FFSR_VERSION=$(git describe --always --dirty --tags 2>/dev/null || echo unknown)" -f docker/Dockerfile)
   if [ "$target" = build ]; then args+=(--target build -t "$build_tag"); else args+=(-t "$FFSR_IMAGE"); fi
   run_podman "${args[@]}" . >> "$FFSR_CONTAINER_CACHE/build.log" 2>&1 \
     || { log "image build failed; see $FFSR_CONTAINER_CACHE/build.log"; tail -n 30 "$FFSR_CONTAINER_CACHE/build.log" >&2; exit 1; }
