@@ -26,8 +26,14 @@ ap.add_argument("--runs", type=int, default=20)
 ARGS, _ = ap.parse_known_args()
 
 d = h.scratch("scale")
-PD_REACH = os.path.join(h.ROOT, "configs", "pd_reach.json")
+# pd_reach with a step timeout of 10 s: 20 runs (100 processes) on 2 busy cores can starve a
+# plant past the shipped 0.5 s, and this test is about discovery, not the fault timeout (the
+# timeout is wall clock only: the state log is the same).
+patient = h.load_default()
+patient["runtime"]["step_timeout_s"] = 10
+PD_REACH = h.write_scenario(d, "pd_reach_patient", patient)
 domain_wide = h.load_default()
+domain_wide["runtime"]["step_timeout_s"] = 10
 domain_wide["runtime"]["discovery"] = "domain"
 DOMAIN_WIDE = h.write_scenario(d, "pd_reach_domain", domain_wide)
 
