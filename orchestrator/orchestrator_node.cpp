@@ -792,6 +792,7 @@ std::string OrchestratorNode::reply_to(const wire::ControlRequestMsg& req) {
         << " s, phase " << last_state_.phase << ", mode "
         << mode_name();
       for (const auto& ca : last_state_.assignment) {
+        if (channel_width(scenario_.robot, ca.channel) == 0) continue;  // a channel this spacecraft lacks
         s << ", " << ca.channel << "=" << ca.active;
         for (const auto& sh : ca.shadows) s << " (shadow " << sh << ")";
       }
