@@ -38,6 +38,8 @@ add_subdirectory(controller_clients)
 add_subdirectory(orchestrator)
 # The run's overview.png (`ffsr run` calls it from beside itself; a Python script).
 configure_file(scripts/overview_plot.py ${CMAKE_BINARY_DIR}/bin/ffsr-overview COPYONLY)
+# A sweep's plots/ (`ffsr sweep` calls it from beside itself).
+configure_file(scripts/sweep_plots.py ${CMAKE_BINARY_DIR}/bin/ffsr-sweep-plots COPYONLY)
 
 if(FFSR_BUILD_TESTS)
   enable_testing()

@@ -11,7 +11,7 @@ add_executable(ffsr-orchestrator main.cpp orchestrator_node.cpp)
 target_include_directories(ffsr-orchestrator PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(ffsr-orchestrator PRIVATE ffsr_orch ffsr_wire)
 
-add_executable(ffsr launcher.cpp in_process.cpp security_keys.cpp)
+add_executable(ffsr launcher.cpp in_process.cpp process.cpp security_keys.cpp sweep_runner.cpp)
 target_include_directories(ffsr PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(ffsr PRIVATE ffsr_orch ffsr_controllers ffsr_plant ffsr_wire)
 

@@ -44,6 +44,8 @@
 #include "ffsr/scenario.hpp"
 #include "ffsr/wire.hpp"
 #include "in_process.hpp"
+#include "process.hpp"
+#include "sweep_runner.hpp"
 #include "security_keys.hpp"
 
 namespace ffsr {
@@ -74,36 +76,9 @@ struct CtlOptions {
   double timeout_s = 5;
 };
 
-std::string self_dir() {
-  char buf[4096];
-  ssize_t n = readlink("/proc/self/exe", buf, sizeof buf - 1);
-  if (n <= 0) return ".";
-  buf[n] = 0;
-  std::string p(buf);
-  return p.substr(0, p.rfind('/'));
-}
 
-std::string timestamp() {
-  std::time_t t = std::time(nullptr);
-  char buf[32];
-  std::strftime(buf, sizeof buf, "%Y%m%d_%H%M%S", std::localtime(&t));
-  return buf;
-}
 
-struct Child {
-  std::string name;
-  pid_t pid = -1;
-  bool running = false;
-  int status = 0;
-  bool stopped = false;  // by a signal (SIGSTOP, SIGTSTP, ...), not continued since
-  int stop_signal = 0;
-};
 
-/// Where a process runs: its CPUs (empty: wherever the launcher may) and its nice value.
-struct Placement {
-  std::vector<int> cpus;
-  int nice = 0;
-};
 
 /// --pin-cpus: the plant alone on the first CPU the launcher may use, the controllers spread
 /// over the others, and the orchestrator on the others at nice 19. The plant's physics then
@@ -130,60 +105,7 @@ std::map<std::string, Placement> pinned_placement(const Scenario& scenario) {
   return p;
 }
 
-pid_t spawn(const std::string& exe, const std::vector<std::string>& args, const std::string& log_path,
-            const Placement& placement) {
-  const pid_t launcher = getpid();
-  pid_t pid = fork();
-  if (pid < 0) throw std::runtime_error(std::string("fork: ") + std::strerror(errno));
-  if (pid == 0) {
-    setpgid(0, 0);  // Ctrl-C on the terminal reaches the launcher only; it stops the rest in order
-    // A launcher that is killed (SIGKILL, its terminal gone) takes its run with it: SIGTERM,
-    // on which the orchestrator writes the summary and the others leave, instead of processes
-    // left waiting on the domain for good.
-    prctl(PR_SET_PDEATHSIG, SIGTERM);
-    if (getppid() != launcher) _exit(1);  // it died before the line above
-    if (!placement.cpus.empty()) {  // inherited by every thread the process starts
-      cpu_set_t set;
-      CPU_ZERO(&set);
-      for (int c : placement.cpus) CPU_SET(c, &set);
-      if (sched_setaffinity(0, sizeof set, &set) != 0) std::perror("ffsr: sched_setaffinity");
-    }
-    if (placement.nice != 0 && setpriority(PRIO_PROCESS, 0, placement.nice) != 0) std::perror("ffsr: setpriority");
-    int fd = open(log_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-    if (fd >= 0) {
-      dup2(fd, 1);
-      dup2(fd, 2);
-      close(fd);
-    }
-    std::vector<char*> argv;
-    argv.push_back(const_cast<char*>(exe.c_str()));
-    for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
-    argv.push_back(nullptr);
-    execv(exe.c_str(), argv.data());
-    std::fprintf(stderr, "exec %s: %s\n", exe.c_str(), std::strerror(errno));
-    _exit(127);
-  }
-  return pid;
-}
 
-/// Notes every child that exited, stopped or continued since the last call.
-void reap(std::vector<Child>& children) {
-  for (auto& c : children) {
-    int status = 0;
-    while (c.running && waitpid(c.pid, &status, WNOHANG | WUNTRACED | WCONTINUED) == c.pid) {
-      if (WIFSTOPPED(status)) {
-        c.stopped = true;
-        c.stop_signal = WSTOPSIG(status);
-      } else if (WIFCONTINUED(status)) {
-        c.stopped = false;
-      } else {
-        c.running = false;
-        c.stopped = false;
-        c.status = status;
-      }
-    }
-  }
-}
 
 /// Tells the orchestrator at once when a child of the run dies or stops: a ControlRequest
 /// `lost PARTICIPANT KIND DETAIL` with the run's token. The orchestrator names it and applies
@@ -223,14 +145,6 @@ class ChildNotices {
   long sent_ = 0;
 };
 
-std::string describe_exit(int status) {
-  if (WIFEXITED(status)) return "exit status " + std::to_string(WEXITSTATUS(status));
-  if (WIFSIGNALED(status)) {
-    const char* name = sigabbrev_np(WTERMSIG(status));
-    return "killed by signal " + std::to_string(WTERMSIG(status)) + (name ? std::string(" (SIG") + name + ")" : "");
-  }
-  return "unknown";
-}
 
 /// `ffsr run`'s exit status for a summary's end_reason.
 int exit_status_of(const std::string& end_reason) {
@@ -845,6 +759,30 @@ int main_(int argc, char** argv) {
   echo->add_option("--run", observe_run, "the run: its id or its results folder (default: the last one)");
   echo->allow_extras();  // --fields, --format, --count, --controller: ffsr-echo --help
 
+  SweepOptions so;
+  CLI::App* sweep = app.add_subcommand("sweep", "run a sweep's variants (grids, seeded random draws) on local cores or Slurm; sweep.csv, sweep.json, plots");
+  sweep->add_option("SWEEP", so.file, "the sweep file (configs/sweeps/*.json)")->required();
+  sweep->add_option("--out", so.out, "the sweep folder")->required();
+  sweep->add_option("--jobs", so.jobs, "variants at once (default: one per CPU)")->check(whole_at_least(1));
+  sweep->add_flag("--resume", so.resume, "run only the variants the folder has no record of");
+  sweep->add_flag("--force", so.force, "replace the sweep folder given as --out");
+  sweep->add_flag("--multi-process", so.multi_process, "each variant as separate processes over DDS (default: --in-process)");
+  sweep->add_option("--run-timeout", so.run_timeout_s, "stop a variant after this many seconds of wall time (recorded as timeout)")
+      ->check(number_at_least(0, "a time >= 0 s"));
+  sweep->add_flag("--mcap", so.mcap, "keep each variant's run.mcap (default: none, to save space)");
+  sweep->add_flag("--quiet", so.quiet, "no progress line");
+  sweep->add_flag("--no-plot", so.no_plot, "no plots/");
+  sweep->add_flag("--slurm", so.slurm, "one sbatch --array job on a Slurm cluster (the sweep folder must be shared with the nodes)");
+  sweep->add_option("--partition", so.partition, "--slurm: the partition");
+  sweep->add_option("--max-parallel", so.max_parallel, "--slurm: at most K tasks at once")->check(whole_at_least(1));
+  sweep->add_option("--block", so.block, "--slurm: variants per task (default: one, or as few as keep 1000 tasks)")->check(whole_at_least(1));
+  sweep->add_option("--task-prefix", so.task_prefix, "--slurm: a command each task runs ffsr through (e.g. a container runner)");
+  std::string task_dir;
+  int64_t task_index = 0;
+  CLI::App* sweep_task = app.add_subcommand("sweep-task", "one task of a --slurm sweep (run by sbatch)")->group("");
+  sweep_task->add_option("DIR", task_dir, "the sweep folder")->required();
+  sweep_task->add_option("TASK", task_index, "the array task id")->required()->check(whole_at_least(0));
+
   std::string validate_path;
   CLI::App* validate = app.add_subcommand("validate", "check a scenario file and its controllers");
   validate->add_option("SCENARIO", validate_path, "the scenario file")->required();
@@ -892,6 +830,13 @@ int main_(int argc, char** argv) {
     return cmd_ctl(co);
   }
   if (keys->parsed()) return cmd_keys(keys_dir, keys_scenario);
+  if (sweep->parsed()) {
+    if (!so.slurm && (!so.partition.empty() || so.max_parallel > 0 || so.block > 0 || !so.task_prefix.empty()))
+      throw UsageError("--partition, --max-parallel, --block and --task-prefix go with --slurm");
+    if (so.slurm && so.jobs > 0) throw UsageError("--jobs is for local sweeps; with --slurm, --max-parallel");
+    return cmd_sweep(so);
+  }
+  if (sweep_task->parsed()) return cmd_sweep_task(task_dir, task_index);
   if (bridge->parsed() || echo->parsed()) {
     std::vector<std::string> a;
     if (echo->parsed()) a.push_back(topic);

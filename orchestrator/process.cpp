@@ -1,0 +1,102 @@
+#include "process.hpp"
+
+#include <fcntl.h>
+#include <sched.h>
+#include <signal.h>
+#include <sys/prctl.h>
+#include <sys/resource.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cstdio>
+#include <cstring>
+#include <ctime>
+#include <stdexcept>
+
+namespace ffsr {
+
+std::string self_dir() {
+  char buf[4096];
+  ssize_t n = readlink("/proc/self/exe", buf, sizeof buf - 1);
+  if (n <= 0) return ".";
+  buf[n] = 0;
+  std::string p(buf);
+  return p.substr(0, p.rfind('/'));
+}
+
+std::string timestamp() {
+  std::time_t t = std::time(nullptr);
+  char buf[32];
+  std::strftime(buf, sizeof buf, "%Y%m%d_%H%M%S", std::localtime(&t));
+  return buf;
+}
+
+
+
+pid_t spawn(const std::string& exe, const std::vector<std::string>& args, const std::string& log_path,
+            const Placement& placement) {
+  const pid_t launcher = getpid();
+  pid_t pid = fork();
+  if (pid < 0) throw std::runtime_error(std::string("fork: ") + std::strerror(errno));
+  if (pid == 0) {
+    setpgid(0, 0);  // Ctrl-C on the terminal reaches the launcher only; it stops the rest in order
+    // A launcher that is killed (SIGKILL, its terminal gone) takes its run with it: SIGTERM,
+    // on which the orchestrator writes the summary and the others leave, instead of processes
+    // left waiting on the domain for good.
+    prctl(PR_SET_PDEATHSIG, SIGTERM);
+    if (getppid() != launcher) _exit(1);  // it died before the line above
+    if (!placement.cpus.empty()) {  // inherited by every thread the process starts
+      cpu_set_t set;
+      CPU_ZERO(&set);
+      for (int c : placement.cpus) CPU_SET(c, &set);
+      if (sched_setaffinity(0, sizeof set, &set) != 0) std::perror("ffsr: sched_setaffinity");
+    }
+    if (placement.nice != 0 && setpriority(PRIO_PROCESS, 0, placement.nice) != 0) std::perror("ffsr: setpriority");
+    int fd = open(log_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    if (fd >= 0) {
+      dup2(fd, 1);
+      dup2(fd, 2);
+      close(fd);
+    }
+    std::vector<char*> argv;
+    argv.push_back(const_cast<char*>(exe.c_str()));
+    for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
+    argv.push_back(nullptr);
+    execv(exe.c_str(), argv.data());
+    std::fprintf(stderr, "exec %s: %s\n", exe.c_str(), std::strerror(errno));
+    _exit(127);
+  }
+  return pid;
+}
+
+/// Notes every child that exited, stopped or continued since the last call.
+void reap(std::vector<Child>& children) {
+  for (auto& c : children) {
+    int status = 0;
+    while (c.running && waitpid(c.pid, &status, WNOHANG | WUNTRACED | WCONTINUED) == c.pid) {
+      if (WIFSTOPPED(status)) {
+        c.stopped = true;
+        c.stop_signal = WSTOPSIG(status);
+      } else if (WIFCONTINUED(status)) {
+        c.stopped = false;
+      } else {
+        c.running = false;
+        c.stopped = false;
+        c.status = status;
+      }
+    }
+  }
+}
+
+std::string describe_exit(int status) {
+  if (WIFEXITED(status)) return "exit status " + std::to_string(WEXITSTATUS(status));
+  if (WIFSIGNALED(status)) {
+    const char* name = sigabbrev_np(WTERMSIG(status));
+    return "killed by signal " + std::to_string(WTERMSIG(status)) + (name ? std::string(" (SIG") + name + ")" : "");
+  }
+  return "unknown";
+}
+
+
+}  // namespace ffsr

@@ -1,0 +1,45 @@
+// The launcher's child processes: starting one (its CPUs, nice value and log), noting how it
+// ended. Shared by `ffsr run` (a run's processes) and `ffsr sweep` (one `ffsr run` per variant).
+#pragma once
+
+#include <sys/types.h>
+
+#include <string>
+#include <vector>
+
+namespace ffsr {
+
+/// The folder of the running executable (where its sibling programs are).
+std::string self_dir();
+
+/// Local time as YYYYMMDD_HHMMSS, for default folder names and run ids.
+std::string timestamp();
+
+struct Child {
+  std::string name;
+  pid_t pid = -1;
+  bool running = false;
+  int status = 0;
+  bool stopped = false;  // by a signal (SIGSTOP, SIGTSTP, ...), not continued since
+  int stop_signal = 0;
+};
+
+/// Where a process runs: its CPUs (empty: wherever the launcher may) and its nice value.
+struct Placement {
+  std::vector<int> cpus;
+  int nice = 0;
+};
+
+/// Starts `exe args...` in a process group of its own, with stdout and stderr to `log_path`.
+/// It gets SIGTERM when the thread that started it dies (PR_SET_PDEATHSIG): start children
+/// from the main thread.
+pid_t spawn(const std::string& exe, const std::vector<std::string>& args, const std::string& log_path,
+            const Placement& placement);
+
+/// Notes every child that exited, stopped or continued since the last call.
+void reap(std::vector<Child>& children);
+
+/// "exit status 1", "killed by signal 9 (SIGKILL)", for a waitpid status.
+std::string describe_exit(int status);
+
+}  // namespace ffsr
