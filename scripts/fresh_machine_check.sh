@@ -78,7 +78,7 @@ if [ "$rc" != 0 ] || [ "$end_reason" != completed ]; then
 fi
 [ -s "$out/src/results/default/overview.png" ] || fail "step: the run (it completed but wrote no overview.png; see $out/fresh.log)"
 # What only the tests use must not come with a run (scripts/packages-test.txt).
-test_only="$(grep -xE 'podman|podman-compose|debootstrap|libfastrtps.*|fastddsgen|openjdk-.*|default-jre.*|libgtest-dev|nodejs|npm' \
+test_only="$(grep -xE 'podman|podman-compose|debootstrap|libfastrtps.*|fastddsgen|openjdk-.*|default-jre.*|libgtest-dev|nodejs|npm|slurm-wlm|slurmctld|slurmd|slurm-client|munge' \
              "$out/src/results/installed-packages.txt" | tr '\n' ' ' || true)"
 [ -z "$test_only" ] || fail "step: the run's set-up installed packages only the tests need: $test_only"
 log "passed in $elapsed s: set-up, build and the default scenario ($end_reason) on a bare Debian 12 (clone of $commit)"

@@ -58,8 +58,9 @@ closure = {l.strip().split(":")[-1].strip().strip("<>") for l in p.stdout.splitl
 h.check(p.returncode == 0 and len(closure) > len(run_pkgs), "apt-cache resolves the run's packages (%d in the closure)"
         % len(closure), p.stdout[-2000:])
 heavy = sorted(x for x in closure if x in ("podman", "podman-compose", "debootstrap", "fastddsgen", "libgtest-dev",
-                                          "nodejs", "npm") or x.startswith(("libfastrtps", "openjdk-", "default-jre")))
-h.check(not heavy, "a run installs no test-only package (podman, debootstrap, Fast DDS, Java, GoogleTest)", heavy)
+                                          "nodejs", "npm", "slurm-wlm", "slurmctld", "slurmd", "slurm-client", "munge")
+               or x.startswith(("libfastrtps", "openjdk-", "default-jre")))
+h.check(not heavy, "a run installs no test-only package (podman, debootstrap, Fast DDS, Java, GoogleTest, Slurm)", heavy)
 test_pkgs = packages(os.path.join(SCRIPTS, "packages-test.txt"))
 h.check(not set(run_pkgs) & set(test_pkgs), "no package is in both lists", set(run_pkgs) & set(test_pkgs))
 h.check("libgmock-dev" not in run_pkgs + test_pkgs, "libgmock-dev (no test uses gmock) is not installed")
