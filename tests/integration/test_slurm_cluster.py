@@ -2,12 +2,14 @@
 (scripts/slurm_local.sh via slurm_cluster.SlurmCluster: its own munged, slurmctld, slurmd, a
 generated slurm.conf) runs an `sbatch --array=0-5%2 --wait` job whose six tasks each write a file
 with their $SLURM_ARRAY_TASK_ID; a task that fails makes `sbatch --wait` exit non-zero; a second
-cluster, in a folder whose path is too long for a unix socket, runs beside the first; a start
+cluster, in a folder whose path is too long for a unix socket, runs beside the first; `ffsr sweep
+--slurm` runs a sweep through it as one array job and gives the local sweep's sweep.csv; a start
 that cannot succeed (a slurmd that dies) fails naming slurmd and showing its log; after each
 stop no process of the cluster is left.
 
 Needs root and the packages slurm-wlm and munge (bash scripts/setup.sh --tests). A machine where
 the cluster cannot start FAILS this test, with the daemon and the tail of its log."""
+import json
 import os
 import re
 import stat
@@ -151,6 +153,41 @@ try:
     p = cluster.run("sinfo", "-h", "-o", "%t")
     h.check(p.returncode == 0 and p.stdout.strip() == "idle", "the first cluster is still up after the second stopped",
             p.stdout + p.stderr)
+
+    # `ffsr sweep --slurm`: one array job (two tasks at a time, one of them a block of two
+    # variants), the same sweep.csv as the local sweep, byte for byte (so the same state logs),
+    # a diverging variant recorded as it is locally.
+    sweep_file = os.path.join(base, "slurm_sweep.json")
+    with open(sweep_file, "w") as f:
+        json.dump({"name": "slurm_sweep", "base": os.path.join(h.ROOT, "configs", "ch4_setpoint_csmc.json"), "seed": 11, "draws": 3,
+                   "grid": [{"name": "duration", "pointer": "/phases/0/exits/0/after_s", "values": [1]},
+                            {"name": "gain", "pointers": ["/controllers/0/params/lambda", "/controllers/0/params/M"], "scale": True,
+                             "values": [1, 100]}],
+                   "random": [{"name": "base_scale", "pointers": ["/robot/base/mass_kg", "/robot/base/inertia_kgm2"], "scale": True,
+                               "uniform": {"min": 0.9, "max": 1.1}}]}, f)
+    ffsr = os.path.join(h.BIN, "ffsr")
+    env = dict(cluster.env, CYCLONEDDS_URI=h.ENV["CYCLONEDDS_URI"])
+    local, remote = os.path.join(base, "sweep_local"), os.path.join(base, "sweep_slurm")
+    p = subprocess.run([ffsr, "sweep", sweep_file, "--out", local, "--no-plot", "--quiet"], env=env, stdout=subprocess.PIPE,
+                       stderr=subprocess.PIPE, text=True, timeout=JOB_TIMEOUT)
+    h.check(p.returncode == 0, "the local sweep of 6 variants ends", p.stdout + p.stderr)
+    p = subprocess.run([ffsr, "sweep", sweep_file, "--out", remote, "--slurm", "--max-parallel", "2", "--block", "2", "--no-plot"],
+                       env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, timeout=JOB_TIMEOUT)
+    h.check(p.returncode == 0, "ffsr sweep --slurm --max-parallel 2 --block 2 ends (exit 0)", p.stdout + p.stderr + "\n" + cluster.log_tails())
+    with open(os.path.join(remote, "slurm", "array.sbatch")) as f:
+        script = f.read()
+    h.check("#SBATCH --array=0-2%2" in script, "one array job of 3 tasks (2 variants each), 2 at a time", script)
+    with open(os.path.join(local, "sweep.csv")) as a, open(os.path.join(remote, "sweep.csv")) as b:
+        lc, rc = a.read(), b.read()
+    h.check(lc == rc and lc.count("\n") == 7, "the Slurm sweep's sweep.csv is the local one, byte for byte", lc + "\n---\n" + rc)
+    h.check(lc.count(",completed,") == 3 and lc.count("plant diverged") == 3, "the gain-100 variants diverge there as here", lc)
+    with open(os.path.join(remote, "sweep.json")) as f:
+        session = json.load(f)["sessions"][-1]
+    h.check(session["runner"] == "slurm" and session["variants_run"] == 6, "sweep.json records the Slurm session", session)
+    alone = os.path.join(base, "alone_4")
+    rc_, summary, said = h.run(os.path.join(remote, "variants", "0004.json"), alone, "--in-process", tag="slurm_alone")
+    row = [r for r in lc.splitlines() if r.startswith("4,")][0]
+    h.check(summary and summary["state_log_sha256"] in row, "variant 4 run alone gives the Slurm row's state log sha256", row)
 
     # A job still running at stop: cancelled, its processes gone with the cluster.
     p = cluster.run("sbatch", "-D", base, "-o", "/dev/null", "--wrap", "sleep 600")
