@@ -203,7 +203,7 @@ Reference joint_reference_of_task_path(NominalModel& nominal, const Eigen::Vecto
 }
 
 const std::vector<std::string> kCommonKeys = {
-    "mass_scale", "inertia_scale", "wheel_mass_in_cm", "jacobian_scale_M", "jacobian_scale_S", "coriolis_scale", "lambda",
+    "mass_scale", "inertia_scale", "body_mass_scale", "body_inertia_scale", "wheel_mass_in_cm", "jacobian_scale_M", "jacobian_scale_S", "coriolis_scale", "lambda",
     "epsilon_r_rad_s", "epsilon_attitude_rad_s", "epsilon_ee_m_s", "reference", "goal_rad", "start_rad",
     "duration_s", "start_time_s", "ee_goal_m", "attitude_goal_rad"};
 
@@ -211,6 +211,10 @@ smc::NominalModelOptions model_options(const Params& p, const Scenario& scenario
   smc::NominalModelOptions o;
   o.mass_scale = p.scalar("mass_scale", 1.0, 0.0);
   o.inertia_scale = p.scalar("inertia_scale", 1.0, 0.0);
+  // Per body (base, link 1..n), on top of the two above: each body's own model error.
+  const size_t bodies = scenario.robot.links.size() + 1;
+  o.body_mass_scale = p.positive("body_mass_scale", bodies, std::vector<double>(bodies, 1.0));
+  o.body_inertia_scale = p.positive("body_inertia_scale", bodies, std::vector<double>(bodies, 1.0));
   // Table 4.1's platform mass includes the wheels, which sit at the base CM: counting them in
   // the system CM is the plant's physics and gives the thesis's P_e(0) exactly.
   o.wheel_mass_in_cm = p.choice("wheel_mass_in_cm", {"true", "false"}, "true") == "true";

@@ -299,6 +299,11 @@ RobotModel make_robot_model(const RobotSpec& spec, const ModelOptions& options) 
   if (!(spec.base.mass_kg > 0)) throw std::invalid_argument("robot.base.mass_kg: must be > 0");
 
   const double sm = options.mass_scale, si = options.inertia_scale;
+  const size_t bodies = spec.links.size() + 1;
+  for (const auto* scales : {&options.body_mass_scale, &options.body_inertia_scale})
+    if (!scales->empty() && (scales->size() != bodies || std::any_of(scales->begin(), scales->end(), [](double x) { return !(x > 0); })))
+      throw std::invalid_argument("ModelOptions: body scales must be " + std::to_string(bodies) + " numbers > 0 (base, links)");
+  auto body_scale = [](const std::vector<double>& scales, size_t body) { return scales.empty() ? 1.0 : scales[body]; };
   RobotModel m;
   m.options = options;
   m.n_joints = static_cast<int>(spec.links.size());
@@ -330,9 +335,10 @@ RobotModel make_robot_model(const RobotSpec& spec, const ModelOptions& options) 
   m.H_wW_inv = m.H_wW.inverse();
 
   RobotModel::Body base;
-  base.mass_kg = sm * spec.base.mass_kg + wheel_mass;  // B.18, B.20: wheels move with the base CM
-  base.cm_weight = sm * spec.base.mass_kg + (options.wheel_mass_in_cm ? wheel_mass : 0.0);
-  base.inertia_kgm2 = principal_inertia(spec.base.inertia_kgm2, si, "robot.base");
+  const double base_mass = sm * body_scale(options.body_mass_scale, 0) * spec.base.mass_kg;
+  base.mass_kg = base_mass + wheel_mass;  // B.18, B.20: wheels move with the base CM
+  base.cm_weight = base_mass + (options.wheel_mass_in_cm ? wheel_mass : 0.0);
+  base.inertia_kgm2 = principal_inertia(spec.base.inertia_kgm2, si * body_scale(options.body_inertia_scale, 0), "robot.base");
   base.joint_axis.setZero();
   base.a_m.setZero();
   base.b_m = to_eigen(spec.base.joint1_from_com_m);
@@ -342,9 +348,9 @@ RobotModel make_robot_model(const RobotSpec& spec, const ModelOptions& options) 
     const std::string what = "robot.links[" + std::to_string(i) + "]";
     if (!(l.mass_kg >= 0)) throw std::invalid_argument(what + ": mass must be >= 0");
     RobotModel::Body body;
-    body.mass_kg = sm * l.mass_kg;
+    body.mass_kg = sm * body_scale(options.body_mass_scale, i + 1) * l.mass_kg;
     body.cm_weight = body.mass_kg;
-    body.inertia_kgm2 = principal_inertia(l.inertia_kgm2, si, what);
+    body.inertia_kgm2 = principal_inertia(l.inertia_kgm2, si * body_scale(options.body_inertia_scale, i + 1), what);
     body.joint_axis = unit_axis(l.joint_axis, what + ".joint_axis");
     body.a_m = to_eigen(l.com_from_joint_m);
     body.b_m = to_eigen(l.distal_from_com_m);

@@ -177,6 +177,8 @@ RobotModel build_model(const RobotSpec& robot, const NominalModelOptions& o) {
   m.euler_sequence = o.euler_sequence;
   m.mass_scale = o.mass_scale;
   m.inertia_scale = o.inertia_scale;
+  m.body_mass_scale = o.body_mass_scale;
+  m.body_inertia_scale = o.body_inertia_scale;
   return make_robot_model(robot, m);
 }
 }  // namespace

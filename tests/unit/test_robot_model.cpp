@@ -441,6 +441,27 @@ TEST(RobotModel, UniformParameterScalingScalesDynamicsNotKinematics) {
   EXPECT_LT(rel_max(w1.B - 1.1 * w2.B, w1.B), 1e-13);
 }
 
+TEST(RobotModel, PerBodyScalesChangeOnlyTheirBody) {
+  const RobotSpec spec = thesis_robot();
+  ModelOptions ones, base_heavy;
+  ones.body_mass_scale = ones.body_inertia_scale = std::vector<double>(spec.links.size() + 1, 1.0);
+  base_heavy.body_mass_scale = {1.1, 1, 1, 1};
+  base_heavy.body_inertia_scale = {1, 1, 0.9, 1};
+  const RobotModel nominal = make_robot_model(spec), same = make_robot_model(spec, ones), off = make_robot_model(spec, base_heavy);
+  for (size_t b = 0; b < nominal.bodies.size(); ++b) {
+    EXPECT_EQ(same.bodies[b].mass_kg, nominal.bodies[b].mass_kg);
+    EXPECT_EQ(same.bodies[b].inertia_kgm2, nominal.bodies[b].inertia_kgm2);
+  }
+  // The base's own mass is 1.1 times; the wheels (counted in the base's kinetic mass) are not.
+  EXPECT_NEAR(off.bodies[0].mass_kg - nominal.bodies[0].mass_kg, 0.1 * spec.base.mass_kg, 1e-12);
+  EXPECT_EQ(off.bodies[1].mass_kg, nominal.bodies[1].mass_kg);
+  EXPECT_EQ(off.bodies[1].inertia_kgm2, nominal.bodies[1].inertia_kgm2);
+  EXPECT_LT((off.bodies[2].inertia_kgm2 - 0.9 * nominal.bodies[2].inertia_kgm2).norm(), 1e-15);
+  ModelOptions wrong;
+  wrong.body_mass_scale = {1, 1};
+  EXPECT_THROW(make_robot_model(spec, wrong), std::invalid_argument);
+}
+
 TEST(Attitude, QuaternionAndRotationRoundTripsForBothSequences) {
   std::mt19937 rng(12);
   for (EulerSequence seq : {EulerSequence::XYZ, EulerSequence::ZYX}) {

@@ -524,6 +524,8 @@ TEST(Params, ErrorsNameTheControllerParameter) {
   expect_key(error_of("csmc", json{{"epsilon_ee_m_s", 0.001}}), "epsilon_ee_m_s");
   expect_key(error_of("csmc", json{{"reference", "spline"}}), "reference");
   expect_key(error_of("csmc", json{{"mass_scale", 0}}), "mass_scale");
+  expect_key(error_of("csmc", json{{"body_mass_scale", {1, 1, 1}}}), "body_mass_scale");
+  expect_key(error_of("avsc", json{{"body_inertia_scale", {1, 1, 0, 1}}}), "body_inertia_scale");
   expect_key(error_of("csmc", json{{"wheel_mass_in_cm", 1}}), "wheel_mass_in_cm");
   expect_key(error_of("csmc", json{{"ee_goal_m", {1, 2, 3}}}), "ee_goal_m");
   expect_key(error_of("avsc", json{{"h_max", 0.3}}), "h_max");

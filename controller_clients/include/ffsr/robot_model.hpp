@@ -49,6 +49,10 @@ struct ModelOptions {
   /// mass_scale and every inertia by inertia_scale. Scaling both by s scales H, A and B by s.
   double mass_scale = 1.0;
   double inertia_scale = 1.0;
+  /// Per body (0 the base, i link i), on top of mass_scale / inertia_scale: a model whose
+  /// bodies are each off by their own factor (the Monte Carlo of configs/sweeps/). Empty:
+  /// every factor 1. The wheels take mass_scale / inertia_scale alone.
+  std::vector<double> body_mass_scale, body_inertia_scale;
 };
 
 /// Constant description of the robot: body 0 is the base, bodies 1..n are the links.

@@ -181,6 +181,7 @@ struct Quintic {
 /// -1.1 / 0.95 makes B = -0.95 B_hat.
 struct NominalModelOptions {
   double mass_scale = 1, inertia_scale = 1;
+  std::vector<double> body_mass_scale, body_inertia_scale;  // ModelOptions' (empty: all 1)
   bool wheel_mass_in_cm = true;   // the plant's physics (the wheels are point masses at the base CM)
   EulerSequence euler_sequence = EulerSequence::XYZ;
   double jacobian_scale_M = 1, jacobian_scale_S = 1;
