@@ -717,7 +717,8 @@ void PlantModel::Impl::place_target(SimTK::State& state) {
   SimTK::Vec3 r_t;
   if (t.grapple_at_end_effector) {
     const SimTK::Vec3 r_e = m.last().findStationLocationInGround(state, m.ee_station);
-    r_t = r_e - R_GT * to_vec3(t.grapple_point_m);  // Assumption 6: the tip is at the grapple point
+    // Assumption 6: the tip is at the grapple point (tip_offset_m from it, when given).
+    r_t = r_e - R_GT * (to_vec3(t.grapple_point_m) + to_vec3(t.tip_offset_m));
   } else {
     r_t = r_robot + to_vec3(t.position_m);
   }

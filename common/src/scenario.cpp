@@ -746,7 +746,7 @@ LatchSpec read_latch(const Reader& r, const json& v, const std::string& p) {
 TargetSpec read_target(const Reader& r, const json& v, const std::string& p) {
   r.object(v, p,
            {"mass_kg", "inertia_kgm2", "grapple_at_end_effector", "position_m", "attitude_deg", "attitude_rad",
-            "linear_velocity_m_s", "angular_velocity_deg_s", "angular_velocity_rad_s", "grapple_point_m",
+            "linear_velocity_m_s", "angular_velocity_deg_s", "angular_velocity_rad_s", "grapple_point_m", "tip_offset_m",
             "surface_normal", "contact", "latch"});
   TargetSpec t;
   t.mass_kg = r.positive(r.required(v, p, "mass_kg"), sub(p, "mass_kg"));
@@ -758,6 +758,10 @@ TargetSpec read_target(const Reader& r, const json& v, const std::string& p) {
     r.fail(sub(p, "position_m"), "no position_m when grapple_at_end_effector is true", describe(*pos));
   if (!t.grapple_at_end_effector && !pos) r.missing(p, "key \"position_m\" (or \"grapple_at_end_effector\": true)");
   if (pos) t.position_m = r.vec3(*pos, sub(p, "position_m"));
+  if (const json* off = Reader::optional(v, "tip_offset_m")) {
+    if (!t.grapple_at_end_effector) r.fail(sub(p, "tip_offset_m"), "no tip_offset_m unless grapple_at_end_effector is true", describe(*off));
+    t.tip_offset_m = r.vec3(*off, sub(p, "tip_offset_m"));
+  }
   std::vector<double> tmp;
   read_angles(r, v, p, "attitude_deg", "attitude_rad", 3, "an array of 3 numbers", tmp);
   t.attitude_rad = to_vec3(tmp);

@@ -237,6 +237,9 @@ struct TargetSpec {
   /// true: the target is placed so that its grapple point is at the end-effector tip at t = 0
   /// (thesis Assumption 6); `position_m` is then not given.
   bool grapple_at_end_effector = false;
+  /// With grapple_at_end_effector: where the tip starts from the grapple point, target frame
+  /// (a gap along the surface normal, a miss along the surface); zero: at it.
+  Vec3 tip_offset_m{};
   Vec3 position_m{};                   // target CM from the robot's CM at t = 0, inertial axes
   Vec3 attitude_rad{};                 // Euler angles (initial_state.euler_sequence)
   Vec3 linear_velocity_m_s{};          // inertial
