@@ -210,12 +210,37 @@ SweepPlan load_sweep(const std::string& path) {
   plan.sweep = read_json(path, "sweep");
   const Checker c(path);
   const json& root = plan.sweep;
-  c.keys(root, "", {"name", "description", "base", "seed", "draws", "grid", "random"});
+  c.keys(root, "", {"name", "description", "base", "set", "seed", "draws", "grid", "random"});
   if (!root.contains("base") || !root["base"].is_string()) c.fail("base", "the base scenario's file (relative to the sweep file)", root.contains("base") ? compact(root["base"]) : "nothing");
   plan.base_file = root["base"].get<std::string>();
   const std::string base_path = plan.base_file.rfind('/', 0) == 0 ? plan.base_file : folder_of(path) + plan.base_file;
   plan.base = read_json(base_path, "sweep " + path + ": base");
   if (!plan.base.is_object()) c.fail("base", "a scenario (a JSON object)", compact(plan.base));
+  // `set`: fixed values every variant takes, applied to the base before the entries (a key
+  // may be new if its parent object exists: a controller parameter the base leaves at its default).
+  if (root.contains("set")) {
+    if (!root["set"].is_object()) c.fail("set", "an object of JSON pointer: value", compact(root["set"]));
+    for (const auto& [p, value] : root["set"].items()) {
+      const std::string key = "set[\"" + p + "\"]";
+      if (p == "/name") c.fail(key, "a key other than /name", "\"/name\"");
+      json::json_pointer ptr;
+      try {
+        ptr = json::json_pointer(p);
+      } catch (const json::exception&) {
+        c.fail(key, "a JSON pointer (\"/key/0/key\")", "\"" + p + "\"");
+      }
+      if (ptr.empty()) c.fail(key, "a key, not the whole scenario", "\"\"");
+      std::string why;
+      const json* parent = resolve(plan.base, ptr.parent_pointer().to_string(), &why);
+      if (!parent) c.fail(key, "a key whose parent is in the base scenario " + plan.base_file, "\"" + p + "\" (" + why + ")");
+      if (parent->is_array()) {
+        if (!resolve(plan.base, p, &why)) c.fail(key, "an element the base's list has", "\"" + p + "\" (" + why + ")");
+      } else if (!parent->is_object()) {
+        c.fail(key, "a key of an object", "\"" + p + "\" (its parent is " + compact(*parent) + ")");
+      }
+      plan.base[ptr] = value;
+    }
+  }
   plan.name = root.value("name", std::string());
   if (plan.name.empty() || !std::all_of(plan.name.begin(), plan.name.end(), [](char ch) { return std::isalnum(static_cast<unsigned char>(ch)) || ch == '_'; }))
     c.fail("name", "a name of [A-Za-z0-9_]+", root.contains("name") ? compact(root["name"]) : "nothing");

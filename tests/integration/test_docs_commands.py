@@ -26,6 +26,7 @@ ELSEWHERE = {
     "build/bin/ffsr keys init": ("test_secure", "keys, a --secure run, ctl with the run's keys"),
     "# by hand, on one host or several": ("test_secure", "hand-started --secure processes"),
     "TMPDIR=/tmp/mine python3 tests/integration/test_secure.py": ("test_secure", "it is that test"),
+    "# a single-node Slurm cluster on this host": ("test_slurm_cluster", "starts the cluster, sweeps through it, stops it"),
 }
 
 

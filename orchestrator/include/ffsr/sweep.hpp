@@ -41,7 +41,7 @@ struct SweepPlan {
   std::string name;
   std::string base_file;  // the base scenario, as the sweep file names it relative to itself
   nlohmann::json sweep;   // the sweep file as read
-  nlohmann::json base;    // the base scenario as read
+  nlohmann::json base;    // the base scenario as read, with the sweep's `set` applied
   uint64_t seed = 0;
   int64_t draws = 1;
   std::vector<SweepEntry> grid, random;
