@@ -19,7 +19,8 @@ namespace {
 const char* kUsage =
     "usage: ffsr-plant --scenario FILE --run-id ID [--secure KEYS_DIR] [--debug] [--inject drop-command:CONTROLLER@STEP|mute-hello]\n"
     "       ffsr-plant --scenario FILE --standalone-steps N   (Simbody alone, no middleware: prints steps/s)\n"
-    "       ffsr-plant --scenario FILE --replay STATE_CSV      (the same, replaying a run's applied torques and phases)\n";
+    "       ffsr-plant --scenario FILE --replay STATE_CSV      (the same, replaying a run's applied torques and phases)\n"
+    "       ffsr-plant --scenario FILE --replay STATE_CSV --bare  (the integration alone: no State is filled)\n";
 
 // The plant stepping alone, with no middleware: the benchmark's baseline. With a recorded
 // state.csv it replays the torques that run applied and its phases (which arm the Chapter 5
@@ -65,7 +66,10 @@ Recorded replay_torques(const std::string& path, size_t n, size_t m) {
   return rec;
 }
 
-int run_standalone(const ffsr::Scenario& scenario, long steps, const std::string& replay) {
+// `bare`: Simbody's integrator stepping under the same torques and nothing else (no State
+// filled): the benchmark's (a0), the floor the plant alone is compared with. Its checksum is
+// the sum of the integrator's time, a check that it stepped at all.
+int run_standalone(const ffsr::Scenario& scenario, long steps, const std::string& replay, bool bare) {
   ffsr::PlantModel model(scenario);
   const size_t n = scenario.robot.links.size(), m = scenario.robot.wheels.size();
   std::vector<std::vector<double>> recorded;
@@ -98,7 +102,8 @@ int run_standalone(const ffsr::Scenario& scenario, long steps, const std::string
     model.advance_to(ffsr::step_time_s(k + 1, scenario.dt_s));
     latch(k + 1);
     const double a1 = ffsr::wall_seconds();
-    snapshot_checksum += model.snapshot().kinetic_energy_J;  // the plant publishes one per step
+    if (bare) snapshot_checksum += model.time_s();
+    else snapshot_checksum += model.snapshot().kinetic_energy_J;  // the plant publishes one per step
     integrate_s += a1 - a0;
     snapshot_s += ffsr::wall_seconds() - a1;
   }
@@ -113,7 +118,7 @@ int run_standalone(const ffsr::Scenario& scenario, long steps, const std::string
 
 int main(int argc, char** argv) {
   try {
-    ffsr::Args args(argc, argv, {"debug", "help"});
+    ffsr::Args args(argc, argv, {"debug", "help", "bare"});
     ffsr::apply_log_level(args);
     if (args.has("help")) {
       std::cout << kUsage;
@@ -121,7 +126,8 @@ int main(int argc, char** argv) {
     }
     const ffsr::Scenario scenario = ffsr::load_scenario(args.required("scenario"));
     if (args.has("standalone-steps") || args.has("replay"))
-      return run_standalone(scenario, static_cast<long>(args.number("standalone-steps", 1000)), args.get("replay", ""));
+      return run_standalone(scenario, static_cast<long>(args.number("standalone-steps", 1000)), args.get("replay", ""),
+                            args.has("bare"));
     ffsr::PlantNodeOptions options;
     options.run_id = args.required("run-id");
     options.debug = args.has("debug");

@@ -483,11 +483,10 @@ World::World(const RobotSpec& robot, const TargetSpec* target_spec_in, const Pay
 ContactEval World::contact_eval(const SimTK::State& s_in) const {
   if (!target_body) return ContactEval{};
   if (contact) return contact->eval(s_in);
-  // Hunt-Crossley: read the element's own force on the target (it needs Stage::Dynamics: on a
-  // copy, so that the caller's state is left as it was).
-  SimTK::State copy = s_in;
-  system.realize(copy, SimTK::Stage::Dynamics);
-  const SimTK::State& s = copy;
+  // Hunt-Crossley: read the element's own force on the target. It needs Stage::Dynamics:
+  // realized in place, which fills only the state's cache (no copy of the whole State).
+  system.realize(s_in, SimTK::Stage::Dynamics);
+  const SimTK::State& s = s_in;
   ContactEval e;
   SimTK::Vector_<SimTK::SpatialVec> body_forces(matter.getNumBodies(), SimTK::SpatialVec(SimTK::Vec3(0), SimTK::Vec3(0)));
   SimTK::Vector_<SimTK::Vec3> particle_forces(0);
@@ -1005,17 +1004,16 @@ PlantSnapshot PlantModel::snapshot() const {
   s.wheel_speed_saturated = m.applied.wheel_speed_sat;
 
   if (!w.links.empty()) {
-    // Joint 1's reaction (thesis T~_B), which includes the joint-1 motor torque, on a copy
-    // so that the integrator's state is not touched: Simbody reports the force on link 1 at
-    // its M frame origin (joint 1); the base feels the opposite, moved to the base CM.
-    // The integrator leaves its state realized through accelerations at the end of a step (under
-    // the torques held over it): then no copy is needed.
-    std::optional<SimTK::State> copy;
-    if (state.getSystemStage() < SimTK::Stage::Acceleration) {
-      copy.emplace(state);
-      w.system.realize(*copy, SimTK::Stage::Acceleration);
-    }
-    const SimTK::State& at = copy ? *copy : state;
+    // Joint 1's reaction (thesis T~_B), which includes the joint-1 motor torque: Simbody
+    // reports the force on link 1 at its M frame origin (joint 1); the base feels the opposite,
+    // moved to the base CM. It needs accelerations under the torques held over the step that
+    // ended here. The integrator leaves its state realized through Velocity only (it realizes
+    // the derivatives at the start of the next step, under the next step's torques), so the
+    // integrator's own state is realized on to Acceleration in place: that fills only its cache
+    // (the same numbers a copy would get; no SimTK::State copy, a quarter of a step), and the
+    // next step's new torques invalidate Stage::Dynamics, so the integrator recomputes from there.
+    w.system.realize(state, SimTK::Stage::Acceleration);
+    const SimTK::State& at = state;
     const SimTK::SpatialVec on_link1 = w.links.front().findMobilizerReactionOnBodyAtMInGround(at);
     const SimTK::Vec3 joint1 = w.links.front().getBodyOriginLocation(at);
     const SimTK::Vec3 c0 = w.base.getBodyOriginLocation(at);
@@ -1112,7 +1110,8 @@ void PlantModel::Impl::spacecraft_inputs(PlantSnapshot& s) const {
 std::vector<double> PlantModel::hinge_torques() const {
   const Impl& m = *impl_;
   if (m.thesis || m.world->appendages.empty()) return {};
-  SimTK::State copy = m.integrator->getState();
+  // In place: realizing fills only the cache (no copy of the whole State).
+  const SimTK::State& copy = m.integrator->getState();
   m.world->system.realize(copy, SimTK::Stage::Acceleration);
   SimTK::Vector forces;
   m.world->matter.findMotionForces(copy, forces);
