@@ -17,9 +17,18 @@ In one run, interleaved so that all of them see the same machine load:
       only reads and grants. The plant's work is either a spin of fixed length or the scenario's
       Simbody physics (zero torques), timed alone in the same process: the floor the protocol
       itself sets on this machine, with no control law, no checks and no recording.
+  (a0) the bare integration: ffsr-plant --replay --bare steps Simbody's integrator under the same
+      torques and fills no State: the floor the plant alone (a) is compared with;
+  the mission (configs/ch5_mission.json, 1 kHz) as separate processes and in one process: real-time
+      factors;
+  scaling: the default scenario with 1, 2, 4, 8 more controllers of its first one's kind in shadow
+      (generated variants), and a 3- and a 7-link arm (generated from configs/pd_reach.json).
 Every process's FFSR_TRACE step trace says where a step's time goes.
+One table gives every target ratio with its measured value (median and every repetition).
 The lockstep overhead per step is 1/(m) - 1/(a), reported as a multiple of (b).
-Writes docs/performance.md. Usage: scripts/benchmark.py [--bin build/bin] [--scenario S] [--reps N]
+Writes docs/performance.md. Usage: scripts/benchmark.py [--bin build/bin] [--scenario S] [--reps N] [--quick]
+--quick: one repetition, no mission, no (c)/(s) rows, shadow 0/1 and arms 3/7 only; writes
+results/benchmark/performance_quick.md unless --out is given (a smoke check, about a minute).
 """
 import argparse
 import csv
@@ -114,9 +123,10 @@ def cpu_per_step(trace_dir):
     return out
 
 
-def replay(bin_dir, scenario, state_csv, cpu=None):
-    """ffsr-plant --replay: its JSON result line."""
-    r = sh(on_cpu(cpu) + [os.path.join(bin_dir, "ffsr-plant"), "--scenario", scenario, "--replay", state_csv])
+def replay(bin_dir, scenario, state_csv, cpu=None, bare=False):
+    """ffsr-plant --replay (--bare: the integration alone): its JSON result line."""
+    r = sh(on_cpu(cpu) + [os.path.join(bin_dir, "ffsr-plant"), "--scenario", scenario, "--replay", state_csv] +
+           (["--bare"] if bare else []))
     return json.loads(r.stdout.strip().splitlines()[-1])
 
 
@@ -162,13 +172,73 @@ def ddsperf_one_way_us(size, seconds, env, ping_cpu, pong_cpu):
     return statistics.median(halves[1:]) if len(halves) >= 2 else float("nan")
 
 
+def run_summary(bin_dir, scenario, out, env, extra=()):
+    """ffsr run SCENARIO: its summary.json (exits if the run did not complete)."""
+    r = sh([os.path.join(bin_dir, "ffsr"), "run", scenario, "--out", out, "--quiet", "--no-plot", "--force"] + list(extra), env=env)
+    try:
+        s = json.load(open(os.path.join(out, "summary.json")))
+    except (OSError, ValueError):
+        sys.exit("benchmark run of %s left no summary:\n%s" % (scenario, r.stdout))
+    if s["end_reason"] != "completed":
+        sys.exit("benchmark run of %s did not complete:\n%s" % (scenario, r.stdout))
+    return s
+
+
+def shadow_variant(scenario, count, path):
+    """The scenario with `count` more controllers of its first controller's kind, in shadow on
+    every channel that one drives, in every phase: what each shadow costs the step."""
+    sc = json.load(open(scenario))
+    base = sc["controllers"][0]
+    for j in range(1, count + 1):
+        c = json.loads(json.dumps(base))
+        c["id"] = "%s_shadow%d" % (base["id"], j)
+        sc["controllers"].append(c)
+        for ph in sc["phases"]:
+            for channel, who in ph.get("assign", {}).items():
+                if who == base["id"]:
+                    ph.setdefault("shadow", {}).setdefault(channel, []).append(c["id"])
+    sc["name"] = "%s_shadow%d" % (sc["name"], count)
+    with open(path, "w") as f:
+        json.dump(sc, f, indent=1)
+    return path
+
+
+def arm_variant(links, path):
+    """configs/pd_reach.json with an arm of `links` links (the first as shipped, the others like
+    its second, their joint axes alternating), one 10 s phase: how the step grows with the arm."""
+    sc = json.load(open(os.path.join(ROOT, "configs", "pd_reach.json")))
+    shipped = sc["robot"]["links"]
+    arm = [shipped[0]]
+    for i in range(1, links):
+        link = json.loads(json.dumps(shipped[1]))
+        link["name"] = "link%d" % (i + 1)
+        link["joint_axis"] = [0, 0, 1] if i % 2 else [0, 1, 0]
+        arm.append(link)
+    sc["robot"]["links"] = arm
+    sc["initial_state"]["joint_angles_deg"] = [5 * (-1) ** i for i in range(links)]
+    sc["initial_state"]["joint_rates_deg_s"] = [0] * links
+    for c in sc["controllers"]:
+        if c["type"] == "joint_pd":
+            c["params"] = {"kp": [30] * links, "kd": [45] * links, "goal_deg": [10 * (-1) ** i for i in range(links)]}
+    sc["phases"] = [{"name": "reach", "assign": sc["phases"][0]["assign"], "exits": [{"to": "end", "after_s": 10}]}]
+    sc["name"] = "pd_reach_%d_links" % links
+    with open(path, "w") as f:
+        json.dump(sc, f, indent=1)
+    return path
+
+
 def main():
     p = argparse.ArgumentParser()
     p.add_argument("--bin", default=os.path.join(ROOT, "build", "bin"))
     p.add_argument("--scenario", default=os.path.join(ROOT, "configs", "ch4_setpoint_avsc.json"))
     p.add_argument("--reps", type=int, default=5)
-    p.add_argument("--out", default=os.path.join(ROOT, "docs", "performance.md"))
+    p.add_argument("--out", default=None)
+    p.add_argument("--quick", action="store_true", help="a smoke check: one repetition, fewer rows")
     a = p.parse_args()
+    if a.quick:
+        a.reps = 1
+    if a.out is None:
+        a.out = os.path.join(ROOT, "results", "benchmark", "performance_quick.md") if a.quick else os.path.join(ROOT, "docs", "performance.md")
     env = dict(os.environ)
     env.setdefault("CYCLONEDDS_URI", "file://" + os.path.join(ROOT, "configs", "dds", "localhost.xml"))
     work = os.path.join(ROOT, "results", "benchmark")
@@ -177,6 +247,15 @@ def main():
     multi, pinned, alone, alone_parts, rt_small, rt_state, inproc, bare_writes = [], [], [], [], [], [], [], []
     quiet, beside = [], []  # (c): the replay pinned to CPU 0, other CPUs idle / CPU 1 busy with a ping-pong
     skel_spin, skel_physics = [], []  # (s)
+    bare = []  # (a0): us per step of the integration alone
+    mission_multi, mission_inproc = [], []  # real-time factors
+    shadow_counts = [1] if a.quick else [1, 2, 4, 8]
+    shadow_period = {k: [] for k in [0] + shadow_counts}  # us per step, default placement
+    arm_links = [3, 7]
+    arm_alone, arm_multi = {n: [] for n in arm_links}, {n: [] for n in arm_links}  # us per step
+    mission = os.path.join(ROOT, "configs", "ch5_mission.json")
+    variants = {k: shadow_variant(a.scenario, k, os.path.join(work, "shadow%d.json" % k)) for k in shadow_counts}
+    arms = {n: arm_variant(n, os.path.join(work, "arm%d.json" % n)) for n in arm_links}
     traces = {"": [], "--pin-cpus": []}
     cpu_use = {"": [], "--pin-cpus": []}
     for rep in range(a.reps):
@@ -201,12 +280,40 @@ def main():
             sys.exit("the replayed plant does not reproduce the run bit for bit: %s" % b)
         alone.append(b["steps_per_s"])
         alone_parts.append((b["integrate_us_per_step"], b["snapshot_us_per_step"]))
+        b0 = replay(a.bin, a.scenario, os.path.join(out, "state.csv"), bare=True)
+        if b0["steps"] != s["steps"]:
+            sys.exit("the bare replay did not step as many steps: %s" % b0)
+        bare.append(b0["us_per_step"])
+        shadow_period[0].append(1e6 / multi[-1])
         ip = os.path.join(work, "in_process%d" % rep)
         sh([os.path.join(a.bin, "ffsr"), "run", a.scenario, "--out", ip, "--quiet", "--no-plot", "--in-process", "--force"], env=env)
         si = json.load(open(os.path.join(ip, "summary.json")))
         if si["state_log_sha256"] != s["state_log_sha256"]:
             sys.exit("the in-process run's state log differs from the multi-process run's")
         inproc.append(si["steps"] / si["wall_time_s"])
+        for k in shadow_counts:
+            sk = run_summary(a.bin, variants[k], os.path.join(work, "shadow%d_run" % k), env)
+            if sk["state_log_sha256"] != s["state_log_sha256"]:
+                sys.exit("the run with %d shadow controllers has another state log" % k)
+            shadow_period[k].append(1e6 * sk["wall_time_s"] / sk["steps"])
+        for n in arm_links:
+            ao = os.path.join(work, "arm%d_run" % n)
+            sa = run_summary(a.bin, arms[n], ao, env)
+            arm_multi[n].append(1e6 * sa["wall_time_s"] / sa["steps"])
+            arm_alone[n].append(replay(a.bin, arms[n], os.path.join(ao, "state.csv"))["us_per_step"])
+        if not a.quick:
+            sm = run_summary(a.bin, mission, os.path.join(work, "mission"), env)
+            si_m = run_summary(a.bin, mission, os.path.join(work, "mission_in_process"), env, ["--in-process"])
+            if si_m["state_log_sha256"] != sm["state_log_sha256"]:
+                sys.exit("the mission's in-process state log differs from its multi-process one")
+            mission_multi.append(sm["real_time_factor"])
+            mission_inproc.append(si_m["real_time_factor"])
+        if a.quick:
+            rt_small.append(ddsperf_round_trip_us(12, 3, env))
+            rt_state.append(ddsperf_round_trip_us(1024, 3, env))
+            print("rep %d: multi-process %.0f steps/s (--pin-cpus %.0f), plant alone %.0f steps/s, bare %.0f us/step"
+                  % (rep, multi[-1], pinned[-1], alone[-1], bare[-1]), flush=True)
+            continue
         if os.cpu_count() > 1:
             quiet.append(replay(a.bin, a.scenario, os.path.join(out, "state.csv"), 0))
             beside.append(replay_beside_pingpong(a.bin, a.scenario, os.path.join(out, "state.csv"), env, 1))
@@ -219,8 +326,8 @@ def main():
         print("rep %d: multi-process %.0f steps/s (--pin-cpus %.0f), plant alone %.0f steps/s, ddsperf RT %.1f us (12 B) %.1f us (1 KiB)"
               % (rep, multi[-1], pinned[-1], alone[-1], rt_small[-1], rt_state[-1]), flush=True)
     cpus = os.cpu_count()
-    same_cpu = ddsperf_one_way_us(1024, 4, env, 0, 0)
-    cross_cpu = ddsperf_one_way_us(1024, 4, env, 0, 1) if cpus > 1 else float("nan")
+    same_cpu = ddsperf_one_way_us(1024, 4, env, 0, 0) if not a.quick else float("nan")
+    cross_cpu = ddsperf_one_way_us(1024, 4, env, 0, 1) if cpus > 1 and not a.quick else float("nan")
 
     m, mp, pa = statistics.median(multi), statistics.median(pinned), statistics.median(alone)
     rts, rtl = statistics.median(rt_small), statistics.median(rt_state)
@@ -280,8 +387,8 @@ writing, during the integration. It waits in the plant's socket for the plant's 
 which is integrating, and reading it afterwards takes {-grant_slack:.0f} us (medians).""")
     c0 = "controller_" + controllers[0] if controllers else None
     state_write = at("plant", "write_end")
-    bare_state = statistics.median(x["state_write_us"] for x in bare_writes)
-    bare_command = statistics.median(x["command_write_us"] for x in bare_writes)
+    bare_state = statistics.median(x["state_write_us"] for x in bare_writes) if bare_writes else float("nan")
+    bare_command = statistics.median(x["command_write_us"] for x in bare_writes) if bare_writes else float("nan")
     command_write = at(c0, "write_end") - at(c0, "compute_end") if c0 else float("nan")
     def median_of(runs, key):
         v = [r[key] for r in runs if key in r]
@@ -299,10 +406,13 @@ which is integrating, and reading it afterwards takes {-grant_slack:.0f} us (med
         cpus, 100 * sum(median_of(cpu_use[""], w) for w in who) / (cpus * period_default),
         100 * sum(median_of(cpu_use["--pin-cpus"], w) for w in who) / (cpus * period_pinned)))
     cpu_table = "\n".join(cpu_rows)
-    sk_spin = statistics.median(x["overhead_us"] for x in skel_spin)
-    sk_phys = statistics.median(x["overhead_us"] for x in skel_physics)
-    sk_phys_in = statistics.median(x["physics_in_loop_us"] for x in skel_physics)
-    sk_phys_alone = statistics.median(x["work_us"] for x in skel_physics)
+    def med(v):
+        v = list(v)
+        return statistics.median(v) if v else float("nan")
+    sk_spin = med(x["overhead_us"] for x in skel_spin)
+    sk_phys = med(x["overhead_us"] for x in skel_physics)
+    sk_phys_in = med(x["physics_in_loop_us"] for x in skel_physics)
+    sk_phys_alone = med(x["work_us"] for x in skel_physics)
     sk_spin_reps = ", ".join("%.0f" % x["overhead_us"] for x in skel_spin)
     sk_phys_reps = ", ".join("%.0f" % x["overhead_us"] for x in skel_physics)
     middleware = to_integrate - laws
@@ -356,18 +466,74 @@ that floor is {sk_phys + laws:.0f} us, **{(sk_phys + laws) / rts:.1f} round trip
 law ({laws:.0f} us), the checks and conversions on every sample, and the orchestrator's recording on the
 controller's core.
 """ if not met else ""
+    # The targets (issue 15), each a ratio of quantities measured in the same repetition.
+    def ratio_row(what, limit, per_rep, at_most=True, fmt="%.2f"):
+        per_rep = [x for x in per_rep if x == x]
+        value = statistics.median(per_rep) if per_rep else float("nan")
+        ok = (value <= limit) if at_most else (value >= limit)
+        return ("| %s | %s %s | **%s** | %s | %s |" % (what, "<=" if at_most else ">=", fmt % limit, fmt % value,
+                                                       ", ".join(fmt % x for x in per_rep), "met" if ok else "**missed**"), ok)
+
+    us_a = [1e6 / x for x in alone]
+    targets = [
+        ratio_row("(a)/(a0): plant alone vs the bare integration", 1.15, [x / y for x, y in zip(us_a, bare)]),
+        ratio_row("(i)/(a): in one process vs the plant alone", 1.15, [1e6 / x / y for x, y in zip(inproc, us_a)]),
+        ratio_row("(m')/(a): separate processes, `--pin-cpus`, vs the plant alone", 1.6, [1e6 / x / y for x, y in zip(pinned, us_a)]),
+        ratio_row("(m)/(a): separate processes, default placement, vs the plant alone", 2.0, [1e6 / x / y for x, y in zip(multi, us_a)]),
+        ratio_row("orchestrator CPU per step, default placement [us]", 25, [c.get("orchestrator", float("nan")) for c in cpu_use[""]], fmt="%.0f"),
+        ratio_row("orchestrator CPU per step, `--pin-cpus` [us]", 25, [c.get("orchestrator", float("nan")) for c in cpu_use["--pin-cpus"]], fmt="%.0f"),
+    ]
+    for c in controllers:
+        w = "controller_" + c
+        extra = [cu.get(w, float("nan")) - (t[(w, "compute_end")][0] - t[(w, "compute_begin")][0])
+                 for cu, t in zip(cpu_use[""], traces[""]) if (w, "compute_end") in t and (w, "compute_begin") in t]
+        targets.append(ratio_row(f"controller {c}: CPU per step beyond its control law, default placement [us]", 15, extra, fmt="%.0f"))
+    if mission_multi:
+        targets.append(ratio_row("mission `configs/ch5_mission.json`: real-time factor, separate processes", 4, mission_multi, False, "%.1f"))
+        targets.append(ratio_row("mission: real-time factor, in one process (`--in-process`)", 8, mission_inproc, False, "%.1f"))
+    for k in shadow_counts:
+        targets.append(ratio_row(f"{k} shadow controller{'s' if k > 1 else ''}: added step time per shadow, as a share of the step without (default placement)",
+                                 0.10, [(x / y - 1) / k for x, y in zip(shadow_period[k], shadow_period[0])]))
+    targets.append(ratio_row("arm of 7 vs 3 links: plant alone, cost ratio (linear: 7/3)", 7 / 3, [x / y for x, y in zip(arm_alone[7], arm_alone[3])]))
+    targets.append(ratio_row("arm of 7 vs 3 links: separate processes, step ratio (linear: 7/3)", 7 / 3, [x / y for x, y in zip(arm_multi[7], arm_multi[3])]))
+    target_table = "\n".join(r for r, ok in targets)
+    met_count = sum(ok for r, ok in targets)
+    scaling_rows = "\n".join(
+        ["| default scenario, %d shadow controller%s (`ffsr run`) | %.0f us/step | %s |" % (
+            k, "" if k == 1 else "s", statistics.median(shadow_period[k]), ", ".join("%.0f" % x for x in shadow_period[k]))
+         for k in [0] + shadow_counts] +
+        ["| arm of %d links (`configs/pd_reach.json` variant): plant alone / `ffsr run` | %.0f / %.0f us/step | %s |" % (
+            n, statistics.median(arm_alone[n]), statistics.median(arm_multi[n]),
+            ", ".join("%.0f/%.0f" % xy for xy in zip(arm_alone[n], arm_multi[n]))) for n in arm_links] +
+        (["| mission `configs/ch5_mission.json` (1 kHz): real-time factor separate processes / in one process | %.1f / %.1f | %s |" % (
+            statistics.median(mission_multi), statistics.median(mission_inproc),
+            ", ".join("%.1f/%.1f" % xy for xy in zip(mission_multi, mission_inproc)))] if mission_multi else []))
+
     def row(label, rates, med):
         return "| %s | %.0f steps/s (%.0f us/step) | %s |" % (label, med, 1e6 / med, ", ".join("%.0f" % x for x in rates))
     text = f"""# Performance: lockstep overhead
 
-Measured by `python3 scripts/benchmark.py --reps {a.reps}` (scenario `{os.path.relpath(a.scenario, ROOT)}`,
+Measured by `python3 scripts/benchmark.py {'--quick' if a.quick else '--reps %d' % a.reps}` (scenario `{os.path.relpath(a.scenario, ROOT)}`,
 {s['steps']} steps of {s['dt_s']} s, {processes} processes) on this project's CI machine kind ({cpus} cores,
 {uname}). All measurements are interleaved in the same run so that they share the machine's load. The
 machine is shared and noisy: the figures are medians of {a.reps} repetitions, and only their ratios
 mean much.
 
+## Targets
+
+Each target is a ratio of two quantities measured in the same repetition; the value is the median
+of the repetitions' ratios. {met_count} of {len(targets)} met.
+
+| target | limit | measured | repetitions | |
+|---|---|---|---|---|
+{target_table}
+
+## Measurements
+
 | what | median | all repetitions |
 |---|---|---|
+{row("(a0) the bare integration: Simbody's integrator stepping under the same torques, no State filled (`ffsr-plant --replay --bare`)", [1e6 / x for x in bare], 1e6 / statistics.median(bare))}
+{scaling_rows}
 {row("(m) scenario as separate processes over DDS (`ffsr run`)", multi, m)}
 {row("(m') the same with `ffsr run --pin-cpus` (plant alone on one core; controllers and a nice-19 orchestrator on the other)", pinned, mp)}
 {row("(a) Simbody plant alone, no middleware, same torques (`ffsr-plant --replay`)", alone, pa)}
@@ -423,6 +589,7 @@ process CPU clock), medians over the repetitions, in us:
     with open(a.out, "w") as f:
         f.write(text)
     print(text)
+    print("targets:\n" + target_table)
 
 
 if __name__ == "__main__":
