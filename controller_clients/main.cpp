@@ -178,6 +178,7 @@ class ControllerClient {
 }  // namespace ffsr
 
 int main(int argc, char** argv) {
+  ffsr::keep_freed_memory();
   try {
     ffsr::Args args(argc, argv, {"debug", "help"});
     ffsr::apply_log_level(args);

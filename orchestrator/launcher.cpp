@@ -907,6 +907,7 @@ int main_(int argc, char** argv) {
 }  // namespace ffsr
 
 int main(int argc, char** argv) {
+  ffsr::keep_freed_memory();
   try {
     return ffsr::main_(argc, argv);
   } catch (const ffsr::UsageError& e) {

@@ -16,6 +16,7 @@ const char* kUsage =
 }
 
 int main(int argc, char** argv) {
+  ffsr::keep_freed_memory();
   try {
     ffsr::Args args(argc, argv, {"debug", "paused", "no-mcap", "help"});
     ffsr::apply_log_level(args);

@@ -117,6 +117,7 @@ int run_standalone(const ffsr::Scenario& scenario, long steps, const std::string
 }  // namespace
 
 int main(int argc, char** argv) {
+  ffsr::keep_freed_memory();
   try {
     ffsr::Args args(argc, argv, {"debug", "help", "bare"});
     ffsr::apply_log_level(args);

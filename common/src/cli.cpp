@@ -1,6 +1,7 @@
 #include "ffsr/cli.hpp"
 
 #include <spdlog/spdlog.h>
+#include <malloc.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -95,6 +96,12 @@ DroppedCommand parse_drop_command(const std::string& inject) {
 const std::vector<std::string>& log_levels() {
   static const std::vector<std::string> levels = {"trace", "debug", "info", "warn", "error", "critical", "off"};
   return levels;
+}
+
+void keep_freed_memory() {
+  mallopt(M_MMAP_THRESHOLD, 64 << 20);  // up to 64 MiB from the heap, reused, not mmap'd per use
+  mallopt(M_TRIM_THRESHOLD, 256 << 20);  // no trim of the heap (or a thread's arena) below that
+  mallopt(M_TOP_PAD, 4 << 20);           // grow in steps of 4 MiB, not of a page
 }
 
 void apply_log_level(const Args& args) {

@@ -27,6 +27,10 @@ class Args {
 /// spdlog's level from `--log-level LEVEL` (trace, debug, info, warn, error, critical, off), if
 /// given; throws std::runtime_error naming the valid levels otherwise.
 void apply_log_level(const Args& args);
+/// The allocator keeps what the step loop frees: glibc's defaults give large buffers (a recorder
+/// chunk, a queue of samples) back to the kernel with munmap or a heap trim and fault them in
+/// again at the next use, a page fault per 4 KiB every step. Called first in every process's main.
+void keep_freed_memory();
 /// The levels --log-level accepts.
 const std::vector<std::string>& log_levels();
 
