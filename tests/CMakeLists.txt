@@ -59,3 +59,10 @@ add_test(NAME setup.check_tools COMMAND bash ${CMAKE_SOURCE_DIR}/scripts/check_t
 add_test(NAME setup.fresh_machine COMMAND bash ${CMAKE_SOURCE_DIR}/scripts/fresh_machine_check.sh
          --out ${CMAKE_BINARY_DIR}/fresh_machine WORKING_DIRECTORY ${CMAKE_SOURCE_DIR})
 set_tests_properties(setup.fresh_machine PROPERTIES TIMEOUT 1800 RUN_SERIAL TRUE)
+
+# The benchmark's smoke check: scripts/benchmark.py --quick runs every row's kind once (its
+# numbers are not checked: the machine is shared) and fails if a run does not complete or the
+# replayed, in-process and shadow runs do not give the same state log. About a minute.
+add_test(NAME bench.benchmark_quick COMMAND ${PYTHON3} ${CMAKE_SOURCE_DIR}/scripts/benchmark.py --quick --bin ${CMAKE_BINARY_DIR}/bin
+         --out ${CMAKE_BINARY_DIR}/benchmark_quick.md WORKING_DIRECTORY ${CMAKE_SOURCE_DIR})
+set_tests_properties(bench.benchmark_quick PROPERTIES TIMEOUT 600 RUN_SERIAL TRUE)

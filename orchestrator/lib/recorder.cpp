@@ -14,6 +14,7 @@
 #include <cstdio>
 #include <cstring>
 #include <stdexcept>
+#include <string_view>
 
 namespace ffsr {
 namespace {
@@ -152,27 +153,44 @@ void split_header(const std::string& header, std::vector<std::string>& names, st
 namespace {
 std::string json_string(const std::string& s) { return nlohmann::json(s).dump(); }
 
+/// out += json_string(s), without building a json for the common case: printable ASCII with
+/// nothing to escape is quoted as it is (what nlohmann's dump() gives); anything else goes
+/// through nlohmann as before.
+void append_json_string(std::string& out, std::string_view s) {
+  for (const char c : s)
+    if (c == '"' || c == '\\' || static_cast<unsigned char>(c) < 0x20 || static_cast<unsigned char>(c) >= 0x7f) {
+      out += json_string(std::string(s));
+      return;
+    }
+  out += '"';
+  out.append(s.data(), s.size());
+  out += '"';
+}
+
 /// An MCAP log time: the simulated time in ns (never negative).
 uint64_t log_time_ns(double t_s) { return static_cast<uint64_t>(std::llround(std::max(0.0, t_s) * 1e9)); }
 }  // namespace
 
 std::string json_from_row(const std::vector<std::string>& names, const std::string& row, const std::string& text_column) {
   std::string out = "{";
+  out.reserve(row.size() + 32 * names.size());
   size_t start = 0, i = 0;
   const size_t len = row.size() - (row.empty() || row.back() != '\n' ? 0 : 1);
   while (start <= len && i < names.size()) {
     size_t end = row.find(',', start);
     if (end == std::string::npos || end > len) end = len;
-    const std::string cell = row.substr(start, end - start);
+    const std::string_view cell(row.data() + start, end - start);
     if (i) out += ',';
-    out += json_string(names[i]);
+    append_json_string(out, names[i]);
     out += ':';
-    const bool numeric = names[i] != text_column && !cell.empty() && cell.find_first_not_of("0123456789+-.e") == std::string::npos;
-    out += numeric ? cell : json_string(cell);
+    const bool numeric = names[i] != text_column && !cell.empty() && cell.find_first_not_of("0123456789+-.e") == std::string_view::npos;
+    if (numeric) out.append(cell.data(), cell.size());
+    else append_json_string(out, cell);
     start = end + 1;
     ++i;
   }
-  return out + "}";
+  out += '}';
+  return out;
 }
 
 std::string row_schema(const std::string& title, const std::vector<std::string>& names,
@@ -396,13 +414,21 @@ void Recorder::state(const wire::StateMsg& state) {
   post([this, state] { write_state(state); });
 }
 
+// Each job copies only what it writes: the channels for commands.csv, the diagnostics for
+// diagnostics_<id>.csv (a whole CommandMsg twice was the loop's largest copy).
 void Recorder::command(const wire::CommandMsg& command, const std::string& role, double t_s) {
-  post([this, command, role, t_s] { write_command(command, role, t_s); });
+  wire::CommandMsg c;
+  c.header = command.header;
+  c.channels = command.channels;
+  post([this, c = std::move(c), role, t_s] { write_command(c, role, t_s); });
 }
 
 void Recorder::diagnostics(const wire::CommandMsg& command, const std::string& role, double t_s) {
   if (command.diagnostics.empty()) return;
-  post([this, command, role, t_s] { write_diagnostics(command, role, t_s); });
+  wire::CommandMsg c;
+  c.header = command.header;
+  c.diagnostics = command.diagnostics;
+  post([this, c = std::move(c), role, t_s] { write_diagnostics(c, role, t_s); });
 }
 
 void Recorder::event(const nlohmann::json& event) {
@@ -462,9 +488,14 @@ void Recorder::write_diagnostics(const wire::CommandMsg& command, const std::str
   std::string r;
   time_and_step(r, t_s, command.header.step);
   r += role;
-  for (const auto& name : d.names) {
-    auto it = std::find_if(command.diagnostics.begin(), command.diagnostics.end(), [&](const auto& nv) { return nv.first == name; });
-    if (it == command.diagnostics.end()) r += ",";
+  const auto& diag = command.diagnostics;
+  for (size_t i = 0; i < d.names.size(); ++i) {
+    const std::string& name = d.names[i];
+    // A controller names its diagnostics in the same order every step: look there first.
+    auto it = i < diag.size() && diag[i].first == name
+                  ? diag.begin() + static_cast<std::ptrdiff_t>(i)
+                  : std::find_if(diag.begin(), diag.end(), [&](const auto& nv) { return nv.first == name; });
+    if (it == diag.end()) r += ",";
     else num(r, it->second);
   }
   d.file->append(r + "\n");

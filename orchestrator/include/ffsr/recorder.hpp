@@ -156,7 +156,9 @@ class Recorder {
   static constexpr size_t kWakeBatch = 256;
   static constexpr std::chrono::milliseconds kWakePeriod{20};
   static constexpr double kFlushPeriodS = 0.2;  // rows reach the files at least this often
-  static constexpr size_t kFlushBytes = 1 << 20;  // and sooner, for a fast run's buffers
+  // and sooner, for a fast run's buffers: a full disk is found within this much data, not only
+  // every kFlushPeriodS (a run at 2000 steps/s writes 1 MiB in about half a second)
+  static constexpr size_t kFlushBytes = 256 << 10;
   double last_flush_s_ = 0;                     // worker thread
   std::mutex mu_;
   std::condition_variable wake_, idle_;
