@@ -38,6 +38,7 @@
 #include "ffsr/cli.hpp"
 #include "ffsr/controller.hpp"
 #include "ffsr/protocol.hpp"
+#include "ffsr/metrics.hpp"
 #include "ffsr/recovery.hpp"
 #include "ffsr/results_io.hpp"
 #include "ffsr/run_folder.hpp"
@@ -406,6 +407,7 @@ void write_summary_of_dead_orchestrator(const std::string& out, const Scenario& 
                                 {"type", spec ? spec->type : ""}, {"pid", c.pid}, {"host", hostname()}};
   }
   nlohmann::json s = summary_of_dead_orchestrator(out, run, how, killed);
+  s["metrics"] = evaluate_metrics(scenario.metrics, out + "/state.csv", scenario.dt_s);  // its rows cut to whole lines
   if (killed && s.contains("faults") && !s["faults"].empty())
     s["faults"].back()["unix_time_s"] = noticed_unix_s;  // when this launcher saw it end
   for (const auto& c : s["partial_lines_cut"])

@@ -1,6 +1,7 @@
 // Scenario loading and validation: JSON text -> typed Scenario, or one ScenarioError
 // "FILE: KEY: expected WHAT, got GOT" naming the first problem found.
 #include "ffsr/scenario.hpp"
+#include "ffsr/state_columns.hpp"
 
 #include <algorithm>
 #include <cctype>
@@ -1134,10 +1135,141 @@ void read_times(const Reader& r, const json& root, Scenario& s) {
   }
 }
 
+// ---------------------------------------------------------------------------------------
+// metrics: what summary.json reports (ffsr/metrics.hpp evaluates them)
+
+bool is_flag_column(const std::string& column) {
+  const std::string flag = "_saturated";
+  const auto at = column.find(flag);
+  return at != std::string::npos && (at + flag.size() == column.size() || column[at + flag.size()] == '_');
+}
+
+/// `KEY` or `KEY_deg` (converted to radians), at most one of them; nullopt if neither.
+std::optional<std::vector<double>> metric_numbers(const Reader& r, const json& v, const std::string& p,
+                                                  const std::string& key, std::size_t n, bool positive) {
+  const json* plain = Reader::optional(v, key);
+  const json* deg = Reader::optional(v, key + "_deg");
+  if (plain && deg) r.fail(sub(p, key + "_deg"), "only one of " + key + ", " + key + "_deg", "both");
+  const json* given = plain ? plain : deg;
+  if (!given) return std::nullopt;
+  const std::string gp = sub(p, plain ? key : key + "_deg");
+  std::vector<double> out;
+  if (given->is_array() && n > 1) {
+    out = r.numbers(*given, gp, n, "a number or an array of " + std::to_string(n) + " numbers (one per column)");
+    for (std::size_t i = 0; i < n; ++i)
+      if (positive) r.positive((*given)[i], idx(gp, i));
+  } else {
+    out.assign(1, positive ? r.positive(*given, gp) : r.number(*given, gp));
+    if (n > 1) out.assign(n, out[0]);
+  }
+  if (deg)
+    for (double& x : out) x *= kRadPerDeg;
+  return out;
+}
+
+MetricSpec read_metric(const Reader& r, const json& v, const std::string& p, const Scenario& s,
+                       const std::vector<std::string>& columns) {
+  static const std::vector<std::pair<std::string, MetricSpec::Kind>> kinds = {
+      {"settling_time", MetricSpec::Kind::SettlingTime}, {"max", MetricSpec::Kind::Max},
+      {"max_abs", MetricSpec::Kind::MaxAbs},             {"max_error", MetricSpec::Kind::MaxError},
+      {"time_saturated", MetricSpec::Kind::TimeSaturated}, {"rms", MetricSpec::Kind::Rms},
+      {"final", MetricSpec::Kind::Final}};
+  const std::vector<std::string> common = {"name", "kind", "column", "phase", "from_s", "to_s"};
+  r.object(v, p, {"name", "kind", "column", "columns", "phase", "from_s", "to_s", "goal", "goal_deg", "band", "band_deg", "limit"});
+  MetricSpec m;
+  m.name = r.identifier(r.required(v, p, "name"), sub(p, "name"));
+  std::vector<std::string> names;
+  for (const auto& k : kinds) names.push_back(k.first);
+  const std::string kind = r.one_of(r.required(v, p, "kind"), sub(p, "kind"), names);
+  for (const auto& k : kinds)
+    if (k.first == kind) m.kind = k.second;
+
+  // The keys of this kind only: a band on a maximum is a mistake, not a no-op.
+  std::vector<std::string> allowed = common;
+  using K = MetricSpec::Kind;
+  const bool many = m.kind == K::SettlingTime || m.kind == K::TimeSaturated;
+  if (many) allowed.push_back("columns");
+  if (m.kind == K::SettlingTime) allowed.insert(allowed.end(), {"goal", "goal_deg", "band", "band_deg"});
+  if (m.kind == K::MaxError || m.kind == K::Rms || m.kind == K::Final) allowed.insert(allowed.end(), {"goal", "goal_deg"});
+  if (m.kind == K::TimeSaturated) allowed.push_back("limit");
+  r.object(v, p, allowed);
+
+  const std::string what = "a state.csv column (one of " + join(columns) + ")";
+  const auto column = [&](const json& c, const std::string& cp) {
+    if (!c.is_string() || std::find(columns.begin(), columns.end(), c.get_ref<const std::string&>()) == columns.end())
+      r.fail(cp, what, describe(c));
+    return c.get<std::string>();
+  };
+  const json* one = Reader::optional(v, "column");
+  const json* several = Reader::optional(v, "columns");
+  if (one && several) r.fail(sub(p, "columns"), "only one of column, columns", "both");
+  if (!one && !several) r.missing(p, many ? "key \"column\" or \"columns\"" : "key \"column\"");
+  if (one) m.columns.push_back(column(*one, sub(p, "column")));
+  if (several) {
+    const std::string cp = sub(p, "columns");
+    r.array(*several, cp, true, "state.csv column names");
+    for (std::size_t i = 0; i < several->size(); ++i) m.columns.push_back(column((*several)[i], idx(cp, i)));
+  }
+
+  const std::size_t n = m.kind == K::SettlingTime ? m.columns.size() : 1;
+  if (auto g = metric_numbers(r, v, p, "goal", n, false)) m.goals = *g;
+  if (m.goals.empty() && (m.kind == K::SettlingTime || m.kind == K::MaxError))
+    r.missing(p, "key \"goal\" (or \"goal_deg\") for kind " + kind);
+  if (m.kind == K::SettlingTime) {
+    auto b = metric_numbers(r, v, p, "band", 1, true);
+    if (!b) r.missing(p, "key \"band\" (or \"band_deg\") for kind settling_time");
+    m.band = b->front();
+  }
+  if (m.kind == K::TimeSaturated) {
+    if (const json* l = Reader::optional(v, "limit")) {
+      m.limit = r.positive(*l, sub(p, "limit"));
+    } else {
+      for (std::size_t i = 0; i < m.columns.size(); ++i)
+        if (!is_flag_column(m.columns[i])) {
+          std::vector<std::string> flags;
+          for (const auto& c : columns)
+            if (is_flag_column(c)) flags.push_back(c);
+          r.fail(one ? sub(p, "column") : idx(sub(p, "columns"), i),
+                 "a saturation flag column (one of " + join(flags) + "), or a \"limit\" for a value column",
+                 as_json_string(m.columns[i]));
+        }
+    }
+  }
+
+  if (const json* ph = Reader::optional(v, "phase")) {
+    std::vector<std::string> phases;
+    for (const auto& x : s.phases) phases.push_back(x.name);
+    if (!ph->is_string() || !s.find_phase(ph->get<std::string>()))
+      r.fail(sub(p, "phase"), "a phase name (one of " + join(phases) + ")", describe(*ph));
+    m.phase = ph->get<std::string>();
+  }
+  if (const json* f = Reader::optional(v, "from_s")) m.from_s = r.non_negative(*f, sub(p, "from_s"));
+  if (const json* t = Reader::optional(v, "to_s")) {
+    m.to_s = r.non_negative(*t, sub(p, "to_s"));
+    if (m.from_s && !(*m.to_s > *m.from_s))
+      r.fail(sub(p, "to_s"), "a time after from_s (" + describe(json(*m.from_s)) + " s)", describe(*t));
+  }
+  return m;
+}
+
+std::vector<MetricSpec> read_metrics(const Reader& r, const json& v, const std::string& p, const Scenario& s) {
+  r.array(v, p, false, "metrics");
+  std::vector<std::string> columns = state_column_names(s);
+  columns.erase(std::remove(columns.begin(), columns.end(), "phase"), columns.end());  // text, not a number
+  std::vector<MetricSpec> out;
+  for (std::size_t i = 0; i < v.size(); ++i) {
+    out.push_back(read_metric(r, v[i], idx(p, i), s, columns));
+    for (std::size_t j = 0; j < i; ++j)
+      if (out[j].name == out[i].name)
+        r.fail(sub(idx(p, i), "name"), "a name not used by " + idx(p, j), as_json_string(out[i].name));
+  }
+  return out;
+}
+
 Scenario read_scenario(const Reader& r, const json& root) {
   r.object(root, "",
            {"name", "dt_s", "max_time_s", "robot", "environment", "initial_state", "target", "plant", "controllers",
-            "channels", "phases", "schedule", "runtime"});
+            "channels", "phases", "schedule", "runtime", "metrics"});
   Scenario s;
   s.file = r.file();
   s.name = r.run_name(r.required(root, "", "name"), "name");
@@ -1169,6 +1301,7 @@ Scenario read_scenario(const Reader& r, const json& root) {
   if (const json* sc = Reader::optional(root, "schedule"))
     s.schedule = read_schedule(r, *sc, "schedule", s.controllers);
   if (const json* rt = Reader::optional(root, "runtime")) s.runtime = read_runtime(r, *rt, "runtime");
+  if (const json* m = Reader::optional(root, "metrics")) s.metrics = read_metrics(r, *m, "metrics", s);
   return s;
 }
 

@@ -1,5 +1,6 @@
 #include "ffsr/recorder.hpp"
 #include "ffsr/cli.hpp"
+#include "ffsr/metrics.hpp"
 #include "ffsr/protocol.hpp"
 
 #include <sys/resource.h>
@@ -58,21 +59,6 @@ void columns(std::string& out, const std::string& base, size_t count, const std:
   for (size_t i = 1; i <= count; ++i) out += "," + base + std::to_string(i) + " {" + unit + "}";
 }
 
-/// The columns a scenario with a target adds at the end of each row (Chapter 5).
-const char* const kTargetColumns =
-    ",ee_qw {1},ee_qx {1},ee_qy {1},ee_qz {1},ee_wx {rad/s},ee_wy {rad/s},ee_wz {rad/s}"
-    ",arm_on_base_fx {N},arm_on_base_fy {N},arm_on_base_fz {N}"
-    ",arm_on_base_tx {N m},arm_on_base_ty {N m},arm_on_base_tz {N m}"
-    ",target_attached {1}"
-    ",target_qw {1},target_qx {1},target_qy {1},target_qz {1}"
-    ",target_x {m},target_y {m},target_z {m}"
-    ",target_wx {rad/s},target_wy {rad/s},target_wz {rad/s}"
-    ",target_vx {m/s},target_vy {m/s},target_vz {m/s}"
-    ",grapple_x {m},grapple_y {m},grapple_z {m},grapple_vx {m/s},grapple_vy {m/s},grapple_vz {m/s}"
-    ",contact_active {1},contact_fx {N},contact_fy {N},contact_fz {N}"
-    ",contact_tx {N m},contact_ty {N m},contact_tz {N m}"
-    ",contact_normal_force {N},contact_penetration {m},insertion_depth {m},screw_rotation {rad}";
-
 void target_row(std::string& r, const PlantSnapshot& p) {
   for (double v : p.end_effector_quaternion) num(r, v);
   for (double v : p.end_effector_angular_velocity_rad_s) num(r, v);
@@ -90,30 +76,6 @@ void target_row(std::string& r, const PlantSnapshot& p) {
   num(r, p.contact_penetration_m);
   num(r, p.insertion_depth_m);
   num(r, p.screw_rotation_rad);
-}
-
-/// The columns a scenario with the spacecraft block adds after those (Chapter 3, spec 03 §10).
-std::string spacecraft_columns(const RobotSpec& robot) {
-  std::string h =
-      ",orbit_qw {1},orbit_qx {1},orbit_qy {1},orbit_qz {1}"
-      ",roll_error {rad},pitch_error {rad},yaw_error {rad}"
-      ",omega_ob_x {rad/s},omega_ob_y {rad/s},omega_ob_z {rad/s}";
-  columns(h, "hinge_angle_", robot.appendages.size(), "rad");
-  columns(h, "hinge_rate_", robot.appendages.size(), "rad/s");
-  h += ",J_xx {kg m^2},J_yy {kg m^2},J_zz {kg m^2},J_xy {kg m^2},J_xz {kg m^2},J_yz {kg m^2}"
-       ",cm_x {m},cm_y {m},cm_z {m}"
-       ",B_x {T},B_y {T},B_z {T}"
-       ",dipole_x {A m^2},dipole_y {A m^2},dipole_z {A m^2},dipole_saturated {1}"
-       ",tau_gg_x {N m},tau_gg_y {N m},tau_gg_z {N m}"
-       ",tau_aero_x {N m},tau_aero_y {N m},tau_aero_z {N m}"
-       ",tau_mag_x {N m},tau_mag_y {N m},tau_mag_z {N m}";
-  const size_t m = robot.wheels.size();
-  columns(h, "wheel_torque_cmd_", m, "N m");
-  columns(h, "wheel_voltage_", m, "V");
-  columns(h, "wheel_current_", m, "A");
-  columns(h, "wheel_energy_", m, "J");
-  columns(h, "wheel_voltage_saturated_", m, "1");
-  return h;
 }
 
 void spacecraft_row(std::string& r, const PlantSnapshot& p) {
@@ -184,28 +146,6 @@ std::string row_schema(const std::string& title, const std::vector<std::string>&
     if (!units[i].empty() && !is_text) props[names[i]]["description"] = units[i];
   }
   return nlohmann::json{{"title", title}, {"type", "object"}, {"properties", props}}.dump();
-}
-
-std::string state_csv_header(const RobotSpec& robot) {
-  const size_t n = robot.links.size(), m = robot.wheels.size();
-  std::string h = "t {s},step {1},phase {name}";
-  h += ",base_qw {1},base_qx {1},base_qy {1},base_qz {1}";
-  h += ",base_x {m},base_y {m},base_z {m}";
-  h += ",base_wx {rad/s},base_wy {rad/s},base_wz {rad/s}";
-  h += ",base_vx {m/s},base_vy {m/s},base_vz {m/s}";
-  columns(h, "joint_angle_", n, "rad");
-  columns(h, "joint_rate_", n, "rad/s");
-  columns(h, "wheel_angle_", m, "rad");
-  columns(h, "wheel_speed_", m, "rad/s");
-  h += ",ee_x {m},ee_y {m},ee_z {m},ee_vx {m/s},ee_vy {m/s},ee_vz {m/s}";
-  h += ",L_x {N m s},L_y {N m s},L_z {N m s},P_x {N s},P_y {N s},P_z {N s}";
-  h += ",kinetic_energy {J},max_body_L {N m s},max_body_P {N s}";
-  columns(h, "joint_torque_", n, "N m");
-  columns(h, "wheel_torque_", m, "N m");
-  columns(h, "joint_torque_saturated_", n, "1");
-  columns(h, "wheel_torque_saturated_", m, "1");
-  columns(h, "wheel_speed_saturated_", m, "1");
-  return h + "\n";
 }
 
 std::string state_csv_row(const wire::StateMsg& state) {
@@ -281,11 +221,13 @@ nlohmann::json summary_json(const RunSummary& run) {
                         {"rejected_samples", run.rejected_samples},
                         {"participants", run.participants},
                         {"state_log_sha256", ""},
+                        {"metrics", nlohmann::json::object()},
                         {"io_error", nullptr}};
 }
 
 Recorder::Recorder(const std::string& dir, const Scenario& scenario, bool mcap)
-    : dir_(dir), width_joints_(scenario.robot.links.size()), width_wheels_(scenario.robot.wheels.size()) {
+    : dir_(dir), width_joints_(scenario.robot.links.size()), width_wheels_(scenario.robot.wheels.size()),
+      metrics_(scenario.metrics), dt_s_(scenario.dt_s) {
   make_dirs(dir);
   remove_stale(dir + "/summary.json");
   reserve_file(dir + "/summary.json", kSummaryReserveBytes);
@@ -293,10 +235,7 @@ Recorder::Recorder(const std::string& dir, const Scenario& scenario, bool mcap)
   state_->hash_into(&state_hash_);  // the hash of what reaches the disk, whole rows only
   commands_ = open_file(dir + "/commands.csv");
   events_ = open_file(dir + "/events.jsonl");
-  std::string header = state_csv_header(scenario.robot);
-  if (scenario.target) header.insert(header.size() - 1, kTargetColumns);
-  if (has_spacecraft_block(scenario)) header.insert(header.size() - 1, spacecraft_columns(scenario.robot));
-  state_->append(header);
+  state_->append(state_csv_header(scenario));
   if (mcap) {
     mcap_ = std::make_unique<McapWriter>(dir + "/run.mcap", "", "ffsr-cosim");
     // The State as it travelled: its CDR bytes (the encapsulation header included) under the
@@ -522,6 +461,7 @@ nlohmann::json Recorder::finish(nlohmann::json summary, double started_s) {
   }
   drain();
   summary["state_log_sha256"] = digest_;
+  summary["metrics"] = evaluate_metrics(metrics_, dir_ + "/state.csv", dt_s_);  // the files are closed
   summary["states_recorded"] = state_->rows_written() > 0 ? state_->rows_written() - 1 : 0;  // the header is no state
   if (auto e = io_error()) {
     summary["io_error"] = {{"path", e->path}, {"error", e->cause}, {"wall_time_s", e->wall_s - started_s}};

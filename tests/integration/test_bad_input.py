@@ -72,6 +72,14 @@ bad("unknown_param", lambda s: s["controllers"][1]["params"].__setitem__("kq", [
 bad("bad_policy", lambda s: s.__setitem__("channels", {"joints": {"fault_policy": "pray"}}), "channels.joints.fault_policy")
 bad("name_outside_results", lambda s: s.__setitem__("name", "../x"), "name")
 bad("no_step", lambda s: s.__setitem__("dt_s", 1e10), "max_time_s")
+# metrics: a bad entry is refused at load, naming its key, before any process starts.
+metric = {"name": "ee_final", "kind": "final", "column": "ee_x"}
+bad("metric_unknown_kind", lambda s: s.__setitem__("metrics", [metric, dict(metric, name="m", kind="mean")]), "metrics[1].kind")
+bad("metric_unknown_column", lambda s: s.__setitem__("metrics", [metric, dict(metric, name="m", column="qq")]),
+    'metrics[1].column: expected a state.csv column (one of t, step,')
+bad("metric_no_goal", lambda s: s.__setitem__("metrics", [dict(metric, kind="max_error")]), 'metrics[0]: expected key "goal"')
+bad("metric_band_zero", lambda s: s.__setitem__("metrics", [dict(metric, kind="settling_time", goal=0, band=0)]), "metrics[0].band")
+bad("metric_unknown_phase", lambda s: s.__setitem__("metrics", [dict(metric, phase="docking")]), "metrics[0].phase")
 deep = os.path.join(d, "deep.json")  # crashed the loader (SIGSEGV) before the nesting limit
 with open(deep, "w") as f:
     f.write('{"name": ' + "[" * 200000 + "]" * 200000 + "}")

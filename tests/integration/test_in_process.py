@@ -2,7 +2,7 @@
 middleware) against the lockstep runtime (separate processes over Cyclone DDS): for scenarios
 with a schedule swap, shadows, event guards and the Chapter 5 contact and latch, the state logs
 are bit-identical, and so are the phases, the assignments, every applied and shadow command
-and every diagnostics row. Wall times are printed, not asserted."""
+and every diagnostics row, and summary.json's `metrics`. Wall times are printed, not asserted."""
 import glob
 import json
 import os
@@ -32,6 +32,12 @@ for name in ("ch4_setpoint_avsc", "pd_reach", "ch4_swap_csmc_to_avsc", "ch4_shad
             "%s: state log bit-identical to the multi-process run (%d steps, %s)" % (name, a["steps"], a["state_log_sha256"][:16]))
     h.check(a["phases"] == b["phases"] and a["assignments"] == b["assignments"],
             "%s: same phases and channel hand-overs" % name)
+    with open(scenario) as f:
+        declared = [m["name"] for m in json.load(f).get("metrics", [])]
+    h.check(a.get("metrics") == b.get("metrics") and sorted(a["metrics"]) == sorted(declared),
+            "%s: the same metrics in one process and as separate processes (%d declared: %s)"
+            % (name, len(declared), ", ".join("%s=%s" % kv for kv in sorted(a.get("metrics", {}).items())[:4])),
+            "%s\n%s" % (a.get("metrics"), b.get("metrics")))
     files = ["commands.csv"] + [os.path.basename(p) for p in glob.glob(os.path.join(d, name + "_processes", "diagnostics_*.csv"))]
     same, extra = True, 0
     for f in files:

@@ -320,6 +320,29 @@ struct ScheduledAssign {
   std::string controller;
 };
 
+/// A number a run reports in summary.json's `metrics` (docs/scenario.md, `metrics`), evaluated
+/// from the run's state.csv at its end (ffsr/metrics.hpp). Every value is in the column's unit
+/// (the loader converts `goal_deg` / `band_deg` to radians).
+struct MetricSpec {
+  enum class Kind {
+    SettlingTime,   // the first time from which every column stays within band of its goal to the end
+    Max,            // the largest value of the column
+    MaxAbs,         // the largest |value|
+    MaxError,       // the largest |value - goal|
+    TimeSaturated,  // seconds (dt_s per row) with a flag column nonzero, or |value| >= limit
+    Rms,            // sqrt(mean((value - goal)^2)), goal 0 by default
+    Final,          // value - goal at the last row (goal 0 by default)
+  };
+  std::string name;
+  Kind kind = Kind::Final;
+  std::vector<std::string> columns;  // state.csv column names; more than one for settling_time, time_saturated only
+  std::vector<double> goals;         // one per column (settling_time), else one; empty: none given
+  double band = 0;                   // settling_time: > 0
+  double limit = 0;                  // time_saturated on a value column: > 0; 0 = the columns are flags
+  std::string phase;                 // empty: every phase; else only the rows of this phase
+  std::optional<double> from_s, to_s;  // only the rows with from_s <= t <= to_s
+};
+
 struct Scenario {
   std::string file;            // path it was loaded from
   std::string name;
@@ -335,6 +358,7 @@ struct Scenario {
   std::vector<PhaseSpec> phases;     // phases[0] is the first
   std::vector<ScheduledAssign> schedule;
   RuntimeSpec runtime;
+  std::vector<MetricSpec> metrics;   // in file order; names unique
 
   const ControllerSpec* find_controller(const std::string& id) const;
   const PhaseSpec* find_phase(const std::string& name) const;

@@ -33,12 +33,11 @@
 #include "ffsr/results_io.hpp"
 #include "ffsr/scenario.hpp"
 #include "ffsr/sha256.hpp"
+#include "ffsr/state_columns.hpp"
 #include "ffsr/wire.hpp"
 
 namespace ffsr {
 
-/// The state.csv header for a robot: `t {s}` first, every field with its unit.
-std::string state_csv_header(const RobotSpec& robot);
 /// One state.csv row; doubles in their shortest round-trip form, so that the text
 /// determines the values exactly.
 std::string state_csv_row(const wire::StateMsg& state);
@@ -118,7 +117,7 @@ class Recorder {
   std::optional<IoError> io_error() const;
   /// Ends the recording: writes out and closes every file, then replaces summary.json with
   /// `summary` plus `state_log_sha256` (of state.csv as it is on disk), `states_recorded` (its
-  /// rows) and `io_error` (the first failed write, wall_time_s counted from `started_s`). A
+  /// rows), `metrics` (the scenario's, from state.csv) and `io_error` (the first failed write, wall_time_s counted from `started_s`). A
   /// failed write makes the run `error` whatever its own end: its record is incomplete. Later
   /// rows are dropped. Returns what it wrote; throws std::runtime_error if summary.json
   /// cannot be written.
@@ -152,6 +151,8 @@ class Recorder {
   Sha256 state_hash_;
   std::string digest_;
   size_t width_joints_ = 0, width_wheels_ = 0;
+  std::vector<MetricSpec> metrics_;  // summary.json's `metrics`, from state.csv once it is closed
+  double dt_s_ = 0;
 
   static constexpr size_t kWakeBatch = 256;
   static constexpr std::chrono::milliseconds kWakePeriod{20};
