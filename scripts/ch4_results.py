@@ -13,7 +13,7 @@ import math
 import os
 import time
 
-from results_common import ROOT, Runner, config, np, plt, read_columns, save_figure
+from results_common import ROOT, Runner, config, metric, np, plt, read_columns, save_figure
 RESULTS = os.path.join(ROOT, "results", "ch4")
 PAGE = os.path.join(ROOT, "docs", "results-chapter4.md")
 CH = ["phi1", "phi2", "phi3", "alpha", "beta", "gamma"]
@@ -140,8 +140,17 @@ def reaching_time(run, law, channel, epsilon):
 
 
 def settling_times(run):
+    """The joints' from the run's summary.json (the set-point scenarios declare them as metrics,
+    and every variant inherits them); the attitude's from the base's Euler angles, which state.csv
+    does not hold as columns."""
     e = setpoint_errors(run)
-    return [settling(run.t, e[i], run.dt) for i in range(6)]
+    joints = [metric(run.summary, "settling_phi%d_s" % (i + 1), null=float("inf")) for i in range(3)]
+    return joints + [settling(run.t, e[i], run.dt) for i in range(3, 6)]
+
+
+def torque_peaks(run):
+    """Largest |applied torque| per channel (joints, then wheels), from the run's metrics."""
+    return np.array([metric(run.summary, "peak_%s_torque_%d_Nm" % (kind, i)) for kind in ("joint", "wheel") for i in (1, 2, 3)])
 
 
 def quintic(t, t_f):
@@ -244,7 +253,7 @@ def main():
                       variant(base["asmc"], tau_max_Nm=tm, f_scale=fs))
             tsr = settling_times(r)
             cost = sum(((x - y) / y) ** 2 for x, y in zip(tsr, THESIS["asmc"])) if all(map(math.isfinite, tsr)) else float("inf")
-            peak = np.abs(r.torques()).max(axis=1)
+            peak = torque_peaks(r)
             grid[tm, fs] = (cost, tsr, peak)
             extra_momentum.append(r.momentum())
             del r
@@ -510,7 +519,7 @@ def main():
     # Page
     # -----------------------------------------------------------------------------------------
     print("page")
-    peak = {law: np.abs(runs["sp", law].torques()).max(axis=1) for law in LAWS}
+    peak = {law: torque_peaks(runs["sp", law]) for law in LAWS}
     mom = [(n, r.momentum()) for n, r in
            list(runs.items()) + [(k, v) for k, v in var.items()] + [(("avsc_h", f), v) for f, v in avsc_h.items()]
            + [(("thesis_B", law), v) for law, v in thesis_b.items()]]
@@ -817,7 +826,8 @@ def main():
     rows = []
     for sc in ("s1", "s2"):
         for m in ("direct", "indirect"):
-            rows.append(["Scenario %s" % sc[1], m, "%.2e" % ee[sc, m].max(), "%.2e" % ee[sc, m][-1],
+            final = math.sqrt(sum(metric(runs["ts", sc, m].summary, "final_ee_error_%s_m" % a) ** 2 for a in "xyz"))
+            rows.append(["Scenario %s" % sc[1], m, "%.2e" % ee[sc, m].max(), "%.2e" % final,
                          ", ".join("%.0e" % x for x in att[sc, m])])
     md.append(table(["scenario", "method", "max EE error [m]", "final EE error [m]", "largest attitude error [deg] (α, β, γ)"], rows) + "\n")
     md.append("![task space](%s)\n\n![path](%s)\n" % (fig_files["task"], fig_files["path"]))

@@ -12,7 +12,7 @@ import json
 import math
 import os
 
-from results_common import ROOT, Runner, config, np, plt, read_columns, save_figure
+from results_common import ROOT, Runner, config, metric, np, plt, read_columns, save_figure
 RESULTS = os.path.join(ROOT, "results", "ch5")
 PAGE = os.path.join(ROOT, "docs", "results-chapter5.md")
 
@@ -103,7 +103,7 @@ def capture_metrics(run, horizon=5.0):
         "orientation_error": np.max(h["orientation_error"][h["t"] <= horizon + 1]),
         "max_force": np.max(f),
         "contact_opens": opened[0] if len(opened) else float("nan"),
-        "penetration": np.max(s["contact_penetration"][cap]),
+        "penetration": metric(run.summary, "max_tip_depth_capture_m"),
     }
     return out
 
@@ -394,16 +394,15 @@ def main():
     yaw_1deg = first_time_within(t1, y1, 1.0, until=6)
     yaw_01 = first_time_within(t1, y1, 0.1, until=6)
     yaw_005 = first_time_within(t1, y1, 0.05, until=6)
-    cap = t1 < 6
-    jt_cap = max(np.max(np.abs(ex1.s["joint_torque_%d" % i][cap])) for i in (1, 2, 3))
+    jt_cap = max(metric(ex1.summary, "peak_joint_torque_capture_%d_Nm" % i) for i in (1, 2, 3))
     wt_sat_until = t1[np.where((np.abs(ex1.s["wheel_torque_3"]) >= 5.0) & (t1 < 6))[0][-1]]
     post = (t1 >= 6.0) & (t1 <= 6.05)
     jt_switch = max(np.max(np.abs(ex1.s["joint_torque_%d" % i][post])) for i in (1, 2, 3))
     late = t1 > 6.05
     jt_late_sat = sorted(set(np.round(t1[late & (np.max(np.abs(np.vstack([ex1.s["joint_torque_%d" % i] for i in (1, 2, 3)])), axis=0) >= 9.99)], 3)))
     post_yaw_max = np.max(np.abs(y1[t1 >= 6]))
-    rest = [first_time_within(t1, ex1.s["joint_rate_%d" % i], 1e-3) for i in (1, 2, 3)]
-    target_rest = first_time_within(t1, ex1.s["target_wz"], 1e-3)
+    rest = [metric(ex1.summary, "joint_rate_%d_rest_s" % i, null=float("inf")) for i in (1, 2, 3)]
+    target_rest = metric(ex1.summary, "target_rate_rest_s", null=float("inf"))
     gap6 = abs(ex1.at(5.999, "ee_wz") - ex1.at(5.999, "target_wz"))
     dx_base = ex1.at(6.0, "base_x") - ex1.s["base_x"][0]
     dx_tgt = ex1.at(6.0, "target_x") - ex1.s["target_x"][0]
@@ -417,15 +416,14 @@ def main():
     def ex2_numbers(run):
         m = capture_metrics(run)
         s, t = run.s, run.t
-        k5 = int(np.argmin(np.abs(t - 5)))
-        m["h5"] = 1e3 * s["insertion_depth"][k5]
-        m["h_over"] = 1e3 * (np.max(s["insertion_depth"][t <= 6]) - 0.030)
-        m["tip_over"] = 1e3 * (np.max(s["contact_penetration"][t <= 5]) - 0.030)
+        m["h5"] = 1e3 * metric(run.summary, "insertion_depth_at_5s_m")
+        m["h_over"] = 1e3 * (metric(run.summary, "max_insertion_depth_m") - 0.030)
+        m["tip_over"] = 1e3 * (metric(run.summary, "max_tip_depth_capture_m") - 0.030)
         m["tip_over_t"] = t[np.argmax(s["contact_penetration"] * (t <= 5))]
-        m["j4_peak"] = np.max(np.abs(s["joint_rate_4"]))
-        m["j4_5"] = s["joint_rate_4"][k5]
-        m["turns"] = s["screw_rotation"][k5] / (2 * math.pi)
-        m["wx5"] = s["target_wx"][k5]
+        m["j4_peak"] = metric(run.summary, "peak_joint_rate_4_rad_s")
+        m["j4_5"] = metric(run.summary, "joint_rate_4_at_5s_rad_s")
+        m["turns"] = metric(run.summary, "screw_rotation_at_5s_rad") / (2 * math.pi)
+        m["wx5"] = metric(run.summary, "target_wx_at_5s_rad_s")
         return m
     m2 = ex2_numbers(ex2)
     m2b = ex2_numbers(ex2_200)
@@ -434,9 +432,9 @@ def main():
     t2 = ex2.t
     drift2 = momentum_drift(ex2)
     drift2b = momentum_drift(ex2_200)
-    j2_cap = max(np.max(np.abs(ex2.s["joint_torque_%d" % i][t2 < 6])) for i in (1, 2, 3, 4))
+    j2_cap = max(metric(ex2.summary, "peak_joint_torque_capture_%d_Nm" % i) for i in (1, 2, 3, 4))
     j2_switch = max(np.max(np.abs(ex2.s["joint_torque_%d" % i][(t2 >= 6) & (t2 <= 6.05)])) for i in (1, 2, 3, 4))
-    w2_cap = max(np.max(np.abs(ex2.s["wheel_torque_%d" % i][t2 < 6])) for i in (1, 2, 3))
+    w2_cap = max(metric(ex2.summary, "peak_wheel_torque_capture_%d_Nm" % i) for i in (1, 2, 3))
     roll_max = np.max(np.abs(r2))
     ty2 = euler_zyx(ex2, "target")
 

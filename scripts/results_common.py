@@ -1,6 +1,6 @@
 """What scripts/ch4_results.py and scripts/ch5_results.py share: the plotting imports (numpy and
 matplotlib from Debian's python3-numpy / python3-matplotlib; if the python3 found first lacks them,
-the importing script re-runs itself under /usr/bin/python3), reading a run's CSV files, running a
+the importing script re-runs itself under /usr/bin/python3), reading a run's CSV files and the metrics of its summary.json, running a
 scenario afresh with `ffsr run --quiet`, and saving a figure for a results page."""
 import csv
 import json
@@ -26,6 +26,16 @@ def config(name):
     """A shipped scenario, `configs/NAME` (".json" optional)."""
     with open(os.path.join(ROOT, "configs", name if name.endswith(".json") else name + ".json")) as f:
         return json.load(f)
+
+
+def metric(summary, name, null=float("nan")):
+    """A number the scenario's `metrics` declare, as the run wrote it into summary.json (evaluated
+    from its state.csv by the run itself); `null` where the run reports none (e.g. not settled)."""
+    if name not in summary.get("metrics", {}):
+        raise RuntimeError("%s: no metric %s in its summary.json (run before its scenario declared it? run it afresh)"
+                           % (summary.get("run_id"), name))
+    v = summary["metrics"][name]
+    return null if v is None else float(v)
 
 
 def read_columns(path):
