@@ -2,7 +2,8 @@
 processes, and writes summary.json itself: end_reason `fault`, the orchestrator named as died,
 the last step of state.csv as the run's, and state.csv cut back to whole rows (a row being
 written when the orchestrator died is cut off, and the summary says so). Exit status 2, and no
-process of the run is left. A fault before the death is kept in that summary."""
+process of the run is left. A fault before the death is kept in that summary, and the
+scenario's metrics are evaluated from the rows kept."""
 import hashlib
 import os
 import random
@@ -13,6 +14,8 @@ import harness as h
 
 d = h.scratch("orchestrator_killed")
 long_run = h.long_run(100)
+# The launcher's summary evaluates the scenario's metrics from the rows the folder holds.
+long_run["metrics"] = [{"name": "last_step", "kind": "max", "column": "step"}]
 path = h.write_scenario(d, "long", long_run)
 long_run["channels"] = {"wheels": {"fault_policy": "abort"}, "joints": {"fault_policy": "hold"}}
 hold_path = h.write_scenario(d, "long_hold", long_run)
@@ -79,6 +82,8 @@ def kill_at(trial, rows):
     h.check(s["steps"] == last and s["states_recorded"] == len(data) and [int(r["step"]) for r in data] == list(range(len(data)))
             and s["state_log_sha256"] == digest,
             ctx + "summary: last step %d = state.csv's last row (%d rows, every step once), and its hash" % (s["steps"], len(data)))
+    h.check(s.get("metrics") == {"last_step": float(last) if data else None},
+            ctx + "its metrics come from the rows kept (last_step %s)" % s.get("metrics"))
     cut = {c["file"]: c["bytes"] for c in s.get("partial_lines_cut", [])}
     if rows == "after a fault":
         first = s["faults"][0] if len(s["faults"]) == 2 else {}
