@@ -1167,6 +1167,31 @@ std::optional<std::vector<double>> metric_numbers(const Reader& r, const json& v
   return out;
 }
 
+/// The columns a message offers for `got`: all of them if they are few; else those of its
+/// first word (`wheel_torque` for "wheel_torq_1"), or the first ones, so that the message stays
+/// short (state.csv of a Chapter 5 scenario has over 100 columns).
+std::string column_choices(const std::vector<std::string>& columns, const json& got) {
+  constexpr std::size_t kMaxList = 400;
+  std::string all = join(columns);
+  if (all.size() <= kMaxList) return all;
+  std::vector<std::string> near;
+  if (got.is_string()) {
+    const std::string g = got.get<std::string>();
+    const std::string word = g.substr(0, g.find('_'));
+    for (const auto& c : columns)
+      if (!word.empty() && c.rfind(word, 0) == 0) near.push_back(c);
+  }
+  std::string shown = near.empty() ? "" : join(near);
+  if (near.empty() || shown.size() > kMaxList) {
+    shown.clear();
+    for (const auto& c : near.empty() ? columns : near) {
+      if (shown.size() + c.size() > kMaxList) break;
+      shown += (shown.empty() ? "" : ", ") + c;
+    }
+  }
+  return shown + ", ... (" + std::to_string(columns.size()) + " in all: the state.csv header, docs/interface.md)";
+}
+
 MetricSpec read_metric(const Reader& r, const json& v, const std::string& p, const Scenario& s,
                        const std::vector<std::string>& columns) {
   static const std::vector<std::pair<std::string, MetricSpec::Kind>> kinds = {
@@ -1194,10 +1219,9 @@ MetricSpec read_metric(const Reader& r, const json& v, const std::string& p, con
   if (m.kind == K::TimeSaturated) allowed.push_back("limit");
   r.object(v, p, allowed);
 
-  const std::string what = "a state.csv column (one of " + join(columns) + ")";
   const auto column = [&](const json& c, const std::string& cp) {
     if (!c.is_string() || std::find(columns.begin(), columns.end(), c.get_ref<const std::string&>()) == columns.end())
-      r.fail(cp, what, describe(c));
+      r.fail(cp, "a state.csv column (one of " + column_choices(columns, c) + ")", describe(c));
     return c.get<std::string>();
   };
   const json* one = Reader::optional(v, "column");

@@ -210,6 +210,10 @@ TEST(MetricsLoad, BadEntriesAreRefusedAtTheirKey) {
   rejected({{"name", "a"}, {"kind", "mean"}, {"column", "ee_x"}}, "metrics[1].kind", "one of settling_time, max,");
   rejected({{"name", "a"}, {"kind", "max"}, {"column", "qq"}}, "metrics[1].column",
            "a state.csv column (one of t, step, base_qw,");
+  // A long header offers the columns of the same first word, and the message stays short.
+  rejected({{"name", "a"}, {"kind", "max"}, {"column", "wheel_torq_1"}}, "metrics[1].column",
+           "(one of wheel_angle_1, wheel_angle_2, wheel_angle_3, wheel_speed_1,");
+  rejected({{"name", "a"}, {"kind", "max"}, {"column", "wheel_torq_1"}}, "metrics[1].column", "in all: the state.csv header");
   rejected({{"name", "a"}, {"kind", "max"}, {"column", "phase"}}, "metrics[1].column", "got \"phase\"");
   rejected({{"name", "a"}, {"kind", "max_error"}, {"column", "ee_x"}}, "metrics[1]", "key \"goal\"");
   rejected({{"name", "a"}, {"kind", "settling_time"}, {"column", "ee_x"}, {"goal", 0}, {"band", 0}}, "metrics[1].band",
