@@ -1,6 +1,8 @@
 #include "ffsr/metrics.hpp"
 
 #include <algorithm>
+#include <array>
+#include <optional>
 #include <charconv>
 #include <cmath>
 #include <fstream>
@@ -89,6 +91,19 @@ void split(const std::string& line, std::vector<std::string_view>& cells) {
   }
 }
 
+/// The base's Euler angles from its quaternion (base -> inertial), in the scenario's intrinsic
+/// sequence, the plant's base_attitude(): "XYZ" R = Rx(a) Ry(b) Rz(c), "ZYX" R = Rz(c) Ry(b) Rx(a).
+std::array<double, 3> euler_angles(double w, double x, double y, double z, const std::string& sequence) {
+  const double r00 = 1 - 2 * (y * y + z * z), r01 = 2 * (x * y - w * z), r02 = 2 * (x * z + w * y);
+  const double r10 = 2 * (x * y + w * z), r12 = 2 * (y * z - w * x);
+  const double r20 = 2 * (x * z - w * y), r21 = 2 * (y * z + w * x), r22 = 1 - 2 * (x * x + y * y);
+  if (sequence == "ZYX") return {std::atan2(r21, r22), -std::asin(std::clamp(r20, -1.0, 1.0)), std::atan2(r10, r00)};
+  return {std::atan2(-r12, r22), std::asin(std::clamp(r02, -1.0, 1.0)), std::atan2(-r01, r00)};
+}
+
+// A cell index for a derived column: base_euler_1..3 are kEuler - 0..2.
+constexpr int kEuler = -2;
+
 double number(std::string_view cell) {
   double v = kNaN;
   // from_chars reads "nan" and "inf" too; an empty or broken cell stays NaN.
@@ -114,9 +129,14 @@ nlohmann::json evaluate_metrics(const std::vector<MetricSpec>& metrics, std::ist
   for (const MetricSpec& m : metrics) {
     Accumulator a;
     a.spec = &m;
-    for (const auto& c : m.columns) a.cells.push_back(index.count(c) ? index[c] : -1);
+    for (const auto& c : m.columns) {
+      const bool euler = !index.count(c) && c.size() == 12 && c.rfind("base_euler_", 0) == 0 && c[11] >= '1' && c[11] <= '3';
+      a.cells.push_back(index.count(c) ? index[c] : euler ? kEuler - (c[11] - '1') : -1);
+    }
     acc.push_back(a);
   }
+  const auto cell_of = [&](const char* name) { return index.count(name) ? index[name] : -1; };
+  const int qw = cell_of("base_qw"), qx = cell_of("base_qx"), qy = cell_of("base_qy"), qz = cell_of("base_qz");
   const int t_cell = index.count("t") ? index["t"] : 0;
   const int phase_cell = index.count("phase") ? index["phase"] : -1;
   std::vector<double> x;
@@ -124,6 +144,7 @@ nlohmann::json evaluate_metrics(const std::vector<MetricSpec>& metrics, std::ist
     if (line.empty()) continue;
     split(line, cells);
     const double t = number(cells[t_cell]);
+    std::optional<std::array<double, 3>> euler;  // computed once a row, if a metric asks
     for (Accumulator& a : acc) {
       const MetricSpec& m = *a.spec;
       if (!m.phase.empty() && (phase_cell < 0 || phase_cell >= static_cast<int>(cells.size()) || cells[phase_cell] != m.phase))
@@ -131,7 +152,17 @@ nlohmann::json evaluate_metrics(const std::vector<MetricSpec>& metrics, std::ist
       if (m.from_s && !(t >= *m.from_s - kTimeSlackS)) continue;
       if (m.to_s && !(t <= *m.to_s + kTimeSlackS)) continue;
       x.clear();
-      for (int c : a.cells) x.push_back(c >= 0 && c < static_cast<int>(cells.size()) ? number(cells[c]) : kNaN);
+      for (int c : a.cells) {
+        if (c <= kEuler) {
+          const int n = static_cast<int>(cells.size());
+          if (!euler) euler = qw >= 0 && qx >= 0 && qy >= 0 && qz >= 0 && std::max({qw, qx, qy, qz}) < n
+                                  ? euler_angles(number(cells[qw]), number(cells[qx]), number(cells[qy]), number(cells[qz]), m.euler_sequence)
+                                  : std::array<double, 3>{kNaN, kNaN, kNaN};
+          x.push_back((*euler)[static_cast<size_t>(kEuler - c)]);
+          continue;
+        }
+        x.push_back(c >= 0 && c < static_cast<int>(cells.size()) ? number(cells[c]) : kNaN);
+      }
       a.add(t, x);
     }
   }
@@ -143,14 +174,21 @@ nlohmann::json evaluate_metrics(const std::vector<MetricSpec>& metrics, std::ist
 }
 
 nlohmann::json evaluate_metrics(const std::vector<MetricSpec>& metrics, const std::string& state_csv_path, double dt_s) {
-  if (metrics.empty()) return nlohmann::json::object();
-  std::ifstream in(state_csv_path, std::ios::binary);
-  if (!in) {
-    nlohmann::json out = nlohmann::json::object();
-    for (const MetricSpec& m : metrics) out[m.name] = nullptr;
-    return out;
+  nlohmann::json out = nlohmann::json::object();
+  // One pass over each file the metrics read: state.csv, and each controller's diagnostics beside it.
+  std::map<std::string, std::vector<MetricSpec>> by_source;
+  for (const MetricSpec& m : metrics) by_source[m.source].push_back(m);
+  const size_t slash = state_csv_path.rfind('/');
+  const std::string folder = slash == std::string::npos ? "" : state_csv_path.substr(0, slash + 1);
+  for (const auto& [source, group] : by_source) {
+    std::ifstream in(source.empty() ? state_csv_path : folder + "diagnostics_" + source + ".csv", std::ios::binary);
+    if (!in) {
+      for (const MetricSpec& m : group) out[m.name] = nullptr;
+      continue;
+    }
+    out.update(evaluate_metrics(group, in, dt_s));
   }
-  return evaluate_metrics(metrics, in, dt_s);
+  return out;
 }
 
 }  // namespace ffsr

@@ -1223,10 +1223,26 @@ MetricSpec read_metric(const Reader& r, const json& v, const std::string& p, con
   if (m.kind == K::TimeSaturated) allowed.push_back("limit");
   r.object(v, p, allowed);
 
+  m.euler_sequence = s.initial.euler_sequence;
+  // A column: state.csv's, a base Euler angle, or CONTROLLER.NAME of a controller's diagnostics
+  // (its names are the law's, known when it runs: a name it does not write gives null).
   const auto column = [&](const json& c, const std::string& cp) {
-    if (!c.is_string() || std::find(columns.begin(), columns.end(), c.get_ref<const std::string&>()) == columns.end())
-      r.fail(cp, "a state.csv column (one of " + column_choices(columns, c) + ")", describe(c));
-    return c.get<std::string>();
+    const std::string name = c.is_string() ? c.get<std::string>() : std::string();
+    std::string source;
+    const size_t dot = name.find('.');
+    if (dot != std::string::npos) {
+      source = name.substr(0, dot);
+      bool known = false;
+      for (const auto& cs : s.controllers) known = known || cs.id == source;
+      if (!known || dot + 1 == name.size())
+        r.fail(cp, "CONTROLLER.NAME of a controller of the scenario (a diagnostics column)", describe(c));
+    } else if (!c.is_string() || (std::find(columns.begin(), columns.end(), name) == columns.end() &&
+                                   name != "base_euler_1" && name != "base_euler_2" && name != "base_euler_3")) {
+      r.fail(cp, "a state.csv column (one of " + column_choices(columns, c) + "; or base_euler_1..3, or CONTROLLER.NAME)", describe(c));
+    }
+    if (!m.columns.empty() && source != m.source) r.fail(cp, "a column of the same file as the first (" + (m.source.empty() ? std::string("state.csv") : "diagnostics_" + m.source + ".csv") + ")", describe(c));
+    m.source = source;
+    return source.empty() ? name : name.substr(dot + 1);
   };
   const json* one = Reader::optional(v, "column");
   const json* several = Reader::optional(v, "columns");
@@ -1267,6 +1283,7 @@ MetricSpec read_metric(const Reader& r, const json& v, const std::string& p, con
   if (const json* ph = Reader::optional(v, "phase")) {
     std::vector<std::string> phases;
     for (const auto& x : s.phases) phases.push_back(x.name);
+    if (!m.source.empty()) r.fail(sub(p, "phase"), "no phase for a diagnostics column (the file has none; from_s / to_s select rows)", describe(*ph));
     if (!ph->is_string() || !s.find_phase(ph->get<std::string>()))
       r.fail(sub(p, "phase"), "a phase name (one of " + join(phases) + ")", describe(*ph));
     m.phase = ph->get<std::string>();

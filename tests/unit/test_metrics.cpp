@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdlib>
 #include <fstream>
 #include <sstream>
 #include <string>
@@ -175,6 +176,73 @@ TEST(MetricsEvaluate, NoMetricsIsAnEmptyObjectAndAMissingFileGivesNulls) {
   EXPECT_EQ(ffsr::evaluate_metrics({}, std::string("/nonexistent/state.csv"), 0.1), json::object());
   const json v = ffsr::evaluate_metrics({spec("m", K::Max, {"x"})}, std::string("/nonexistent/state.csv"), 0.1);
   EXPECT_EQ(v, (json{{"m", nullptr}}));
+}
+
+TEST(MetricsEvaluate, BaseEulerAnglesComeFromTheQuaternionInTheScenariosSequence) {
+  // A base turned by Rx(0.1) Ry(-0.2) Rz(0.3) (intrinsic X-Y'-Z''): its quaternion is the
+  // product of the three half-angle quaternions.
+  const double a = 0.1, b = -0.2, c = 0.3;
+  const double qx[4] = {std::cos(a / 2), std::sin(a / 2), 0, 0}, qy[4] = {std::cos(b / 2), 0, std::sin(b / 2), 0},
+               qz[4] = {std::cos(c / 2), 0, 0, std::sin(c / 2)};
+  auto mul = [](const double* p, const double* q, double* r) {
+    r[0] = p[0] * q[0] - p[1] * q[1] - p[2] * q[2] - p[3] * q[3];
+    r[1] = p[0] * q[1] + p[1] * q[0] + p[2] * q[3] - p[3] * q[2];
+    r[2] = p[0] * q[2] - p[1] * q[3] + p[2] * q[0] + p[3] * q[1];
+    r[3] = p[0] * q[3] + p[1] * q[2] - p[2] * q[1] + p[3] * q[0];
+  };
+  double xy[4], xyz[4], zy[4], zyx[4];
+  mul(qx, qy, xy);
+  mul(xy, qz, xyz);
+  mul(qz, qy, zy);
+  mul(zy, qx, zyx);
+  for (const auto& [sequence, q] : {std::pair<std::string, const double*>{"XYZ", xyz}, {"ZYX", zyx}}) {
+    std::ostringstream text;
+    text.precision(17);
+    text << "t {s},base_qw {1},base_qx {1},base_qy {1},base_qz {1}\n0," << q[0] << "," << q[1] << "," << q[2] << "," << q[3] << "\n";
+    std::vector<MetricSpec> ms;
+    for (int k = 1; k <= 3; ++k) {
+      ms.push_back(spec("e" + std::to_string(k), K::Final, {"base_euler_" + std::to_string(k)}));
+      ms.back().euler_sequence = sequence;
+    }
+    std::istringstream in(text.str());
+    const json v = ffsr::evaluate_metrics(ms, in, 0.1);
+    EXPECT_NEAR(v["e1"].get<double>(), a, 1e-12) << sequence;
+    EXPECT_NEAR(v["e2"].get<double>(), b, 1e-12) << sequence;
+    EXPECT_NEAR(v["e3"].get<double>(), c, 1e-12) << sequence;
+  }
+}
+
+TEST(MetricsEvaluate, ADiagnosticsColumnIsReadFromItsControllersFile) {
+  const std::string dir = ::testing::TempDir() + "metrics_diag";
+  std::system(("mkdir -p " + dir).c_str());
+  std::ofstream(dir + "/state.csv") << csv();
+  std::ofstream(dir + "/diagnostics_law.csv") << "t {s},step {1},role {name},force_error {N}\n0,0,active,0.3\n0.1,1,active,-0.4\n";
+  MetricSpec state = spec("x_max", K::Max, {"x"}), diag = spec("f_rms", K::Rms, {"force_error"}), lost = spec("g", K::Max, {"nothing"});
+  diag.source = lost.source = "law";
+  const json v = ffsr::evaluate_metrics({state, diag, lost}, dir + "/state.csv", 0.1);
+  EXPECT_DOUBLE_EQ(v["x_max"].get<double>(), 1.0);
+  EXPECT_NEAR(v["f_rms"].get<double>(), std::sqrt((0.09 + 0.16) / 2), 1e-15);
+  EXPECT_TRUE(v["g"].is_null());  // a name the law does not write
+}
+
+TEST(MetricsLoad, EulerAndDiagnosticsColumnsLoadAndBadOnesAreRefused) {
+  const auto s = with_metrics(json::array({json{{"name", "a"}, {"kind", "final"}, {"column", "base_euler_2"}},
+                                           json{{"name", "f"}, {"kind", "rms"}, {"column", "joint_pd.error_1"}, {"to_s", 1}}}));
+  ASSERT_EQ(s.metrics.size(), 2u);
+  EXPECT_EQ(s.metrics[0].source, "");
+  EXPECT_EQ(s.metrics[0].euler_sequence, s.initial.euler_sequence);
+  EXPECT_EQ(s.metrics[1].source, "joint_pd");
+  EXPECT_EQ(s.metrics[1].columns, std::vector<std::string>{"error_1"});
+  EXPECT_NE(error_of(json::array({json{{"name", "f"}, {"kind", "rms"}, {"column", "nobody.error_1"}}}))
+                .find("metrics[0].column: expected CONTROLLER.NAME of a controller of the scenario"),
+            std::string::npos);
+  EXPECT_NE(error_of(json::array({json{{"name", "f"}, {"kind", "rms"}, {"column", "joint_pd.e"}, {"phase", "reach"}}}))
+                .find("metrics[0].phase: expected no phase for a diagnostics column"),
+            std::string::npos);
+  EXPECT_NE(error_of(json::array({json{{"name", "f"}, {"kind", "settling_time"}, {"columns", {"joint_angle_1", "joint_pd.e"}},
+                                       {"goal", 0}, {"band", 1}}}))
+                .find("metrics[0].columns[1]: expected a column of the same file as the first (state.csv)"),
+            std::string::npos);
 }
 
 TEST(MetricsLoad, EveryKindLoadsWithItsKeys) {

@@ -344,6 +344,11 @@ struct MetricSpec {
   double limit = 0;                  // time_saturated on a value column: > 0; 0 = the columns are flags
   std::string phase;                 // empty: every phase; else only the rows of this phase
   std::optional<double> from_s, to_s;  // only the rows with from_s <= t <= to_s
+  /// Empty: the columns are state.csv's (or base_euler_1..3, derived from its base
+  /// quaternion in `euler_sequence`, the scenario's). A controller id: they are that
+  /// controller's diagnostics (diagnostics_<id>.csv), a column "ID.NAME" in the file.
+  std::string source;
+  std::string euler_sequence = "XYZ";
 };
 
 struct Scenario {
