@@ -140,11 +140,13 @@ def reaching_time(run, law, channel, epsilon):
 
 
 def settling_times(run):
-    """The joints' from the run's summary.json (the set-point scenarios declare them as metrics,
-    and every variant inherits them); the attitude's from the base's Euler angles, which state.csv
-    does not hold as columns."""
-    e = setpoint_errors(run)
+    """From the run's summary.json: the set-point scenarios declare the six as metrics (the
+    attitude's on base_euler_1..3), and every variant inherits them. A scenario that declares no
+    attitude metric (the swap and shadow runs) has them from the base's quaternion here."""
     joints = [metric(run.summary, "settling_phi%d_s" % (i + 1), null=float("inf")) for i in range(3)]
+    if all("settling_%s_s" % c in run.summary.get("metrics", {}) for c in ("alpha", "beta", "gamma")):
+        return joints + [metric(run.summary, "settling_%s_s" % c, null=float("inf")) for c in ("alpha", "beta", "gamma")]
+    e = setpoint_errors(run)
     return joints + [settling(run.t, e[i], run.dt) for i in range(3, 6)]
 
 
