@@ -110,7 +110,12 @@ if cpus >= 2:
     h.check(session["runs_in_parallel"] >= 1.5,
             "both cores in use: wall %.1f s against the runs' sum %.1f s (%.2f at once; %.2f CPUs busy)"
             % (session["wall_time_s"], session["sum_run_wall_time_s"], session["runs_in_parallel"], session["cpus_busy"]))
-h.check(os.path.exists(os.path.join(out, "plots", "end_reasons.png")), "the sweep's plots/ are written")
+plots = os.listdir(os.path.join(out, "plots")) if os.path.isdir(os.path.join(out, "plots")) else []
+h.check("end_reasons.png" in plots and "hist_settling_phi1_s.png" in plots and "scatter_settling_phi1_s__gain.png" in plots,
+        "plots/: how the variants ended, each metric's histogram, each metric against each varied key (%d files)" % len(plots))
+h.check(table[0].get("metric.peak_joint_torque_1_Nm") and table[0]["metric.settling_phi1_s"] == ""
+        and table[100]["metric.peak_joint_torque_1_Nm"] == "",
+        "sweep.csv carries the scenario's metrics (a 1 s run: a torque peak, not yet settled; the crashed run: none)")
 for i in (0, 57, 198):
     alone = os.path.join(d, "alone_%d" % i)
     rc, summary, said = h.run(os.path.join(out, "variants", "%04d.json" % i), alone, "--in-process", tag="alone")
