@@ -27,9 +27,9 @@ COPY common common
 COPY plant_server plant_server
 COPY controller_clients controller_clients
 COPY orchestrator orchestrator
-# CMake copies the overview plotter beside the programs (the image has no matplotlib: a run in
-# it says so, or takes --no-plot).
-COPY scripts/overview_plot.py scripts/overview_plot.py
+# CMake copies the overview and sweep plotters beside the programs (the image has no matplotlib:
+# a run or a sweep in it says so, or takes --no-plot).
+COPY scripts/overview_plot.py scripts/sweep_plots.py scripts/
 # The version (`ffsr --version`, run.json): the image has no .git, so the host gives it
 # (scripts/container_image.sh passes git describe; "unknown" otherwise).
 COPY scripts/version.cmake scripts/version.cmake
