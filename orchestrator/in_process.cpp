@@ -10,6 +10,9 @@
 #include <map>
 #include <memory>
 #include <set>
+#include <ctime>
+#include <cstdio>
+#include <cstdlib>
 
 #include <nlohmann/json.hpp>
 
@@ -46,13 +49,59 @@ int run_in_process(const Scenario& scenario, const std::string& scenario_path, c
   std::map<std::string, std::vector<StepSpan>> assignment_log;
 
   const double started = wall_seconds();
+  timespec cpu0; clock_gettime(CLOCK_THREAD_CPUTIME_ID, &cpu0);
   std::string phase = scenario.phases.front().name, end_reason = "completed", end_detail;
   wire::Assignment assignment = assignment_for(phase, 0);
   std::map<std::string, std::vector<double>> torques;
   for (const auto& ch : known_channels())
     torques[ch] = std::vector<double>(static_cast<size_t>(channel_width(scenario.robot, ch)), 0.0);
+  std::vector<double>& wheel_torques = torques["wheels"];
+  std::vector<double>& dipole = torques[kMagnetorquerChannel];
+  std::vector<double> joint_torques;  // applied_joint_torques(torques), into a kept buffer
+  const std::vector<double>& joints_channel = torques.at("joints");
+  const auto joint_force = torques.find(kJointForceChannel);
+
+  // What the loop derives from the assignment, made again only when it changes (a phase
+  // switch, a scheduled swap): the participants in participants_of's order, their laws and
+  // roles, and for each channel its torques and who drives it. Every step reuses these and
+  // the messages below, so that a step allocates nothing of its own beyond the laws and the
+  // plant's snapshot.
+  struct Participant {
+    std::string id;
+    Controller* law = nullptr;
+    std::string role;
+    wire::CommandMsg cmd;
+  };
+  std::vector<Participant> participants;
+  struct ChannelPlan {
+    std::vector<double>* torques = nullptr;
+    std::vector<StepSpan>* spans = nullptr;
+    int driver = -1;  // index into participants; -1: a channel the phase leaves out ($zero)
+  };
+  std::vector<ChannelPlan> plan;
+  auto make_plan = [&] {
+    const auto ids = participants_of(assignment);
+    participants.resize(ids.size());
+    for (size_t i = 0; i < ids.size(); ++i) {
+      participants[i].id = ids[i];
+      participants[i].law = laws.at(ids[i]).get();
+      participants[i].role = is_active(assignment, ids[i]) ? "active" : "shadow";
+    }
+    plan.assign(assignment.size(), ChannelPlan{});
+    for (size_t c = 0; c < assignment.size(); ++c) {
+      const auto& ca = assignment[c];
+      plan[c].torques = &torques[ca.channel];
+      plan[c].spans = &assignment_log[ca.channel];
+      if (ca.active == kZeroSource) continue;
+      const auto it = std::find(ids.begin(), ids.end(), ca.active);
+      plan[c].driver = it == ids.end() ? -2 : static_cast<int>(it - ids.begin());
+    }
+  };
+  make_plan();
+  std::vector<std::string> actions = plant_actions(scenario, phase);
+
   int64_t k = 0;
-  plant.step_latch(plant_actions(scenario, phase), k, scenario.dt_s);
+  plant.step_latch(actions, k, scenario.dt_s);
   // The plant server's divergence check and event, in the same order: the diverged state is
   // recorded, then the event, then the run ends `error`.
   auto end_diverged = [&](const Divergence& d, int64_t last_state_step) {
@@ -64,11 +113,18 @@ int run_in_process(const Scenario& scenario, const std::string& scenario_path, c
     end_reason = "error";
     end_detail = d.message();
   };
+  wire::StateMsg state;
+  state.assignment = assignment;
+  ControllerInput in;
+  in.plant = &state.plant;
+  wire::Assignment next;
   for (;; ++k) {
-    wire::StateMsg state;
-    state.header = wire::Header{run_id, 0, k, step_time_ns(k, scenario.dt_s), kPlantId};
+    state.header.run_id = run_id;
+    state.header.epoch = 0;
+    state.header.step = k;
+    state.header.t_ns = step_time_ns(k, scenario.dt_s);
+    state.header.writer_id = kPlantId;
     state.phase = phase;
-    state.assignment = assignment;
     state.plant = plant.snapshot();
     recorder.state(state);
     extend_span(phase_log, phase, k);
@@ -99,49 +155,77 @@ int run_in_process(const Scenario& scenario, const std::string& scenario_path, c
     }
     // Every controller taking part answers State{k} (the last state of the run gets no
     // answer: it is never integrated); only the active ones are applied.
-    std::map<std::string, wire::CommandMsg> commands;
-    for (const auto& id : participants_of(assignment)) {
-      ControllerInput in{k, static_cast<double>(state.header.t_ns) * 1e-9, phase, &state.plant};
+    in.step = k;
+    in.time_s = static_cast<double>(state.header.t_ns) * 1e-9;
+    in.phase = phase;
+    for (auto& p : participants) {
       ControllerOutput o;
-      laws.at(id)->compute(in, o);
-      wire::CommandMsg cmd;
-      cmd.header = wire::Header{run_id, 0, k, state.header.t_ns, id};
-      for (auto& [channel, values] : o.channels) cmd.channels.push_back(wire::ChannelCommand{channel, values});
+      p.law->compute(in, o);
+      wire::CommandMsg& cmd = p.cmd;
+      cmd.header.run_id = run_id;
+      cmd.header.epoch = 0;
+      cmd.header.step = k;
+      cmd.header.t_ns = state.header.t_ns;
+      cmd.header.writer_id = p.id;
+      cmd.channels.resize(o.channels.size());
+      for (size_t i = 0; i < o.channels.size(); ++i) {
+        cmd.channels[i].channel = o.channels[i].first;
+        cmd.channels[i].values = std::move(o.channels[i].second);
+      }
       cmd.diagnostics = std::move(o.diagnostics);
       if (auto why = check_command_content(cmd, scenario.robot))
-        throw std::runtime_error("controller " + id + " at step " + std::to_string(k) + ": command " + *why);
-      const char* role = is_active(assignment, id) ? "active" : "shadow";
-      recorder.command(cmd, role, t);
-      recorder.diagnostics(cmd, role, t);
-      commands[id] = std::move(cmd);
+        throw std::runtime_error("controller " + p.id + " at step " + std::to_string(k) + ": command " + *why);
+      recorder.command(cmd, p.role, t);
+      recorder.diagnostics(cmd, p.role, t);
     }
 
-    for (const auto& ca : assignment) {
-      extend_span(assignment_log[ca.channel], ca.active, k);
-      if (ca.active == kZeroSource) {  // a channel the phase leaves out
-        std::fill(torques[ca.channel].begin(), torques[ca.channel].end(), 0.0);
+    for (size_t c = 0; c < assignment.size(); ++c) {
+      const auto& ca = assignment[c];
+      extend_span(*plan[c].spans, ca.active, k);
+      if (plan[c].driver == -1) {  // a channel the phase leaves out
+        std::fill(plan[c].torques->begin(), plan[c].torques->end(), 0.0);
         continue;
       }
-      const auto* values = command_values(commands.at(ca.active), ca.channel);
+      if (plan[c].driver == -2) throw std::runtime_error("no controller " + ca.active + " answers for " + ca.channel);
+      const auto* values = command_values(participants[static_cast<size_t>(plan[c].driver)].cmd, ca.channel);
       if (!values) throw std::runtime_error("controller " + ca.active + " does not drive " + ca.channel);
-      torques[ca.channel] = *values;
+      *plan[c].torques = *values;
     }
-    const wire::Assignment next = assignment_for(d.next, k + 1);
-    plant.set_torques(applied_joint_torques(torques), torques["wheels"]);
-    plant.set_dipole(torques[kMagnetorquerChannel]);
+    // The assignment of step k+1: the same unless a swap is due or the phase changes
+    // (effective_assignment is a function of the phase and the swaps made so far).
+    bool changed = d.next != phase;
+    for (const auto& [channel, controller] : take_due_swaps(pending, k + 1, overrides)) {
+      recorder.event({{"kind", "assign"}, {"step", k + 1}, {"t_s", step_time_s(k + 1, scenario.dt_s)}, {"channel", channel},
+                      {"controller", controller}, {"first_step", k + 1}});
+      changed = true;
+    }
+    if (changed) next = effective_assignment(scenario, *scenario.find_phase(d.next), overrides, {}, {});
+    joint_torques = joints_channel;
+    if (joint_force != torques.end())
+      for (size_t i = 0; i < joint_torques.size() && i < joint_force->second.size(); ++i) joint_torques[i] += joint_force->second[i];
+    plant.set_torques(joint_torques, wheel_torques);
+    plant.set_dipole(dipole);
     try {
       plant.advance_to(step_time_s(k + 1, scenario.dt_s));
     } catch (const std::exception& e) {
       end_diverged(integrator_failure(k + 1, e.what()), k);
       break;
     }
-    phase = d.next;
-    assignment = next;
-    plant.step_latch(plant_actions(scenario, phase), k + 1, scenario.dt_s);
+    if (d.next != phase) {
+      phase = d.next;
+      actions = plant_actions(scenario, phase);
+    }
+    if (changed && next != assignment) {
+      assignment = next;
+      state.assignment = assignment;
+      make_plan();
+    }
+    plant.step_latch(actions, k + 1, scenario.dt_s);
     if (!quiet && (k + 1) % 1000 == 0)
       std::cout << "step " << k + 1 << "  t " << step_time_s(k + 1, scenario.dt_s) << " s  phase " << phase << "\r" << std::flush;
   }
   const double wall = wall_seconds() - started;
+  { timespec c1; clock_gettime(CLOCK_THREAD_CPUTIME_ID, &c1); if (getenv("FFSR_LOOPCPU")) fprintf(stderr, "LOOPCPU %.1f us/step wall %.1f\n", ((c1.tv_sec-cpu0.tv_sec)*1e9+(c1.tv_nsec-cpu0.tv_nsec))/1e3/k, wall*1e6/k); }
   recorder.event({{"kind", "end"}, {"step", k}, {"t_s", step_time_s(k, scenario.dt_s)}, {"end_reason", end_reason},
                   {"detail", end_detail}});
   RunSummary run{run_id, scenario.name, scenario_path, end_reason, end_detail};

@@ -134,14 +134,13 @@ PhaseMachine::Decision PhaseMachine::evaluate(long step, const PlantSnapshot& st
   const double phase_t = step_time_s(step - phase_start_, scenario_.dt_s);
   for (size_t i = 0; i < phase_->exits.size(); ++i) {
     const PhaseExit& exit = phase_->exits[i];
-    std::ostringstream why;
-    why << "exits[" << i << "]";
-    bool fires = false;
+    // The reason's text is made only for the exit that fires (a stream per exit and step was
+    // most of this function's cost).
+    bool fires = false, by_time = false;
     // Phase time is an integer number of steps: compare with half a step of slack so that
     // after_s = 2.0 fires at exactly 2.0 s whatever the rounding of dt.
     if (exit.after_s && phase_t >= *exit.after_s - 0.5 * scenario_.dt_s) {
-      fires = true;
-      why << ": phase_time_s >= " << *exit.after_s;
+      fires = by_time = true;
     }
     if (!fires && !exit.when.empty()) {
       bool all = true;
@@ -150,23 +149,27 @@ PhaseMachine::Decision PhaseMachine::evaluate(long step, const PlantSnapshot& st
         all = all && (c.below ? v < c.bound : v > c.bound);
       }
       held_steps_[i] = all ? held_steps_[i] + 1 : 0;
-      if (held_steps_[i] >= exit.for_steps) {
-        fires = true;
-        why << ":";
-        for (size_t j = 0; j < exit.when.size(); ++j)
-          why << (j ? " and " : " ") << signal_name(exit.when[j].signal) << (exit.when[j].below ? " < " : " > ") << exit.when[j].bound;
-        why << " for " << exit.for_steps << " steps";
-        // The state that triggered it, for the target signals: their values now.
-        bool first = true;
-        for (const auto& c : exit.when) {
-          if (!is_target_signal(c.signal)) continue;
-          why << (first ? " (now " : ", ") << signal_name(c.signal) << " = " << condition_signal(c, state, t, phase_t);
-          first = false;
-        }
-        if (!first) why << ")";
-      }
+      if (held_steps_[i] >= exit.for_steps) fires = true;
     }
     if (!fires) continue;
+    std::ostringstream why;
+    why << "exits[" << i << "]";
+    if (by_time) {
+      why << ": phase_time_s >= " << *exit.after_s;
+    } else {
+      why << ":";
+      for (size_t j = 0; j < exit.when.size(); ++j)
+        why << (j ? " and " : " ") << signal_name(exit.when[j].signal) << (exit.when[j].below ? " < " : " > ") << exit.when[j].bound;
+      why << " for " << exit.for_steps << " steps";
+      // The state that triggered it, for the target signals: their values now.
+      bool first = true;
+      for (const auto& c : exit.when) {
+        if (!is_target_signal(c.signal)) continue;
+        why << (first ? " (now " : ", ") << signal_name(c.signal) << " = " << condition_signal(c, state, t, phase_t);
+        first = false;
+      }
+      if (!first) why << ")";
+    }
     Decision d{exit.to, true, why.str()};
     if (exit.to != "end") {
       phase_ = scenario_.find_phase(exit.to);

@@ -226,10 +226,9 @@ std::string state_csv_header(const RobotSpec& robot) {
   return h + "\n";
 }
 
-std::string state_csv_row(const wire::StateMsg& state) {
+namespace {
+void append_state_row(std::string& r, const wire::StateMsg& state) {
   const PlantSnapshot& p = state.plant;
-  std::string r;
-  r.reserve(2048);
   time_and_step(r, static_cast<double>(state.header.t_ns) * 1e-9, state.header.step);
   r += state.phase;
   for (double v : p.base_quaternion) num(r, v);
@@ -252,6 +251,13 @@ std::string state_csv_row(const wire::StateMsg& state) {
   if (p.has_target) target_row(r, p);  // a robot alone keeps exactly the columns above
   if (p.has_spacecraft) spacecraft_row(r, p);
   r += "\n";
+}
+}  // namespace
+
+std::string state_csv_row(const wire::StateMsg& state) {
+  std::string r;
+  r.reserve(2048);
+  append_state_row(r, state);
   return r;
 }
 
@@ -410,25 +416,90 @@ void Recorder::drain() {
   }
 }
 
+void JobQueue::push_back(std::function<void()> job) {
+  if (size_ == ring_.size()) {
+    std::vector<std::function<void()>> grown(std::max<size_t>(512, 2 * ring_.size()));
+    for (size_t i = 0; i < size_; ++i) grown[i] = std::move(ring_[(head_ + i) % ring_.size()]);
+    ring_.swap(grown);
+    head_ = 0;
+  }
+  ring_[(head_ + size_) % ring_.size()] = std::move(job);
+  ++size_;
+}
+
+void JobQueue::pop_front() {
+  ring_[head_] = nullptr;
+  head_ = (head_ + 1) % ring_.size();
+  --size_;
+}
+
+std::unique_ptr<wire::StateMsg> Recorder::take_state() {
+  std::lock_guard<std::mutex> lock(pool_mu_);
+  if (free_states_.empty()) return std::make_unique<wire::StateMsg>();
+  auto s = std::move(free_states_.back());
+  free_states_.pop_back();
+  return s;
+}
+
+std::unique_ptr<Recorder::CommandCopy> Recorder::take_command() {
+  std::lock_guard<std::mutex> lock(pool_mu_);
+  if (free_commands_.empty()) return std::make_unique<CommandCopy>();
+  auto c = std::move(free_commands_.back());
+  free_commands_.pop_back();
+  return c;
+}
+
+void Recorder::give_back(wire::StateMsg* s) {
+  s->cdr.reset();  // the received bytes go now, on this thread
+  std::lock_guard<std::mutex> lock(pool_mu_);
+  free_states_.emplace_back(s);
+}
+
+void Recorder::give_back(CommandCopy* c) {
+  std::lock_guard<std::mutex> lock(pool_mu_);
+  free_commands_.emplace_back(c);
+}
+
+// Each job works on a pooled copy (a pointer: the std::function holds it without allocating),
+// and gives it back when done. A job dropped unrun (after finish) leaks its copy: never, in
+// practice, as finish() runs every job queued before it.
 void Recorder::state(const wire::StateMsg& state) {
-  post([this, state] { write_state(state); });
+  auto copy = take_state();
+  *copy = state;
+  wire::StateMsg* s = copy.release();
+  post([this, s] {
+    write_state(*s);
+    give_back(s);
+  });
 }
 
 // Each job copies only what it writes: the channels for commands.csv, the diagnostics for
 // diagnostics_<id>.csv (a whole CommandMsg twice was the loop's largest copy).
 void Recorder::command(const wire::CommandMsg& command, const std::string& role, double t_s) {
-  wire::CommandMsg c;
-  c.header = command.header;
-  c.channels = command.channels;
-  post([this, c = std::move(c), role, t_s] { write_command(c, role, t_s); });
+  auto copy = take_command();
+  copy->command.header = command.header;
+  copy->command.channels = command.channels;
+  copy->role = role;
+  copy->t_s = t_s;
+  CommandCopy* c = copy.release();
+  post([this, c] {
+    write_command(c->command, c->role, c->t_s);
+    give_back(c);
+  });
 }
 
 void Recorder::diagnostics(const wire::CommandMsg& command, const std::string& role, double t_s) {
   if (command.diagnostics.empty()) return;
-  wire::CommandMsg c;
-  c.header = command.header;
-  c.diagnostics = command.diagnostics;
-  post([this, c = std::move(c), role, t_s] { write_diagnostics(c, role, t_s); });
+  auto copy = take_command();
+  copy->command.header = command.header;
+  copy->command.diagnostics = command.diagnostics;
+  copy->role = role;
+  copy->t_s = t_s;
+  CommandCopy* c = copy.release();
+  post([this, c] {
+    write_diagnostics(c->command, c->role, c->t_s);
+    give_back(c);
+  });
 }
 
 void Recorder::event(const nlohmann::json& event) {
@@ -443,8 +514,9 @@ void Recorder::event(const nlohmann::json& event) {
 }
 
 void Recorder::write_state(const wire::StateMsg& state) {
-  const std::string row = state_csv_row(state);
-  state_->append(row);
+  row_.clear();
+  append_state_row(row_, state);
+  state_->append(row_);
   const auto t = static_cast<uint64_t>(std::max<int64_t>(0, state.header.t_ns));
   // Received over DDS: the bytes that arrived; made in this process (a run in one process):
   // Cyclone's serializer on it, the bytes the plant's writer would have sent.

@@ -94,6 +94,22 @@ struct IoError {
   double wall_s = 0;        // wall_seconds() when it failed
 };
 
+/// The recorder's job queue: a ring that keeps its storage, so that queueing a job allocates
+/// nothing once the ring has grown to the run's backlog (a std::deque allocates a block every
+/// few jobs on the loop's thread and frees it on the writer's, contending for the heap's lock).
+class JobQueue {
+ public:
+  bool empty() const { return size_ == 0; }
+  size_t size() const { return size_; }
+  std::function<void()>& front() { return ring_[head_]; }
+  void push_back(std::function<void()> job);
+  void pop_front();
+
+ private:
+  std::vector<std::function<void()>> ring_;
+  size_t head_ = 0, size_ = 0;
+};
+
 class Recorder {
  public:
   /// Creates the folder and its files and reserves summary.json's space; throws
@@ -162,7 +178,22 @@ class Recorder {
   double last_flush_s_ = 0;                     // worker thread
   std::mutex mu_;
   std::condition_variable wake_, idle_;
-  std::deque<std::function<void()>> queue_;
+  JobQueue queue_;
+  // The copies queued jobs work on, kept for reuse (a copy assigned over a used one keeps its
+  // vectors' and strings' storage): the loop's thread allocates only while the backlog grows.
+  struct CommandCopy {
+    wire::CommandMsg command;
+    std::string role;
+    double t_s = 0;
+  };
+  std::mutex pool_mu_;
+  std::vector<std::unique_ptr<wire::StateMsg>> free_states_;
+  std::vector<std::unique_ptr<CommandCopy>> free_commands_;
+  std::unique_ptr<wire::StateMsg> take_state();
+  std::unique_ptr<CommandCopy> take_command();
+  void give_back(wire::StateMsg* s);
+  void give_back(CommandCopy* c);
+  std::string row_;  // worker thread: the row being formatted
   bool busy_ = false, closing_ = false, draining_ = false, finished_ = false;
   mutable std::mutex error_mu_;
   std::optional<IoError> error_;
