@@ -98,13 +98,27 @@ class ControllerClient {
   void answer(const wire::StateMsg& state) {
     trace_.mark(state.header.step, "compute_begin");
     const auto t0 = std::chrono::steady_clock::now();
-    ControllerInput in{state.header.step, static_cast<double>(state.header.t_ns) * 1e-9, state.phase, &state.plant};
-    ControllerOutput out;
-    law_->compute(in, out);
-    wire::CommandMsg cmd;
-    cmd.header = wire::Header{run_id_, 0, state.header.step, state.header.t_ns, spec_.id};
-    for (auto& [channel, values] : out.channels) cmd.channels.push_back(wire::ChannelCommand{channel, values});
-    cmd.diagnostics = std::move(out.diagnostics);
+    in_.step = state.header.step;
+    in_.time_s = static_cast<double>(state.header.t_ns) * 1e-9;
+    in_.phase = state.phase;
+    in_.plant = &state.plant;
+    ControllerOutput& out = out_;
+    out.recycle();  // empty, as a fresh output; the law may reuse last step's storage
+    law_->compute(in_, out);
+    // The command is kept from step to step (its strings and vectors keep their storage); the
+    // law's output moves into it.
+    wire::CommandMsg& cmd = cmd_;
+    cmd.header.run_id = run_id_;
+    cmd.header.epoch = 0;
+    cmd.header.step = state.header.step;
+    cmd.header.t_ns = state.header.t_ns;
+    cmd.header.writer_id = spec_.id;
+    cmd.channels.resize(out.channels.size());
+    for (size_t i = 0; i < out.channels.size(); ++i) {
+      cmd.channels[i].channel = out.channels[i].first;
+      cmd.channels[i].values = out.channels[i].second;
+    }
+    cmd.diagnostics = out.diagnostics;
     if (state.header.step == inject_step_ && !cmd.channels.empty()) {
       if (inject_kind_ == "nan") cmd.channels[0].values[0] = std::numeric_limits<double>::quiet_NaN();
       if (inject_kind_ == "size") cmd.channels[0].values.push_back(0.0);
@@ -158,6 +172,9 @@ class ControllerClient {
   std::string run_id_;
   bool debug_;
   std::unique_ptr<Controller> law_;
+  ControllerInput in_;    // on_states (under mu_)
+  ControllerOutput out_;
+  wire::CommandMsg cmd_;  // the last command written (answer, under mu_)
   wire::Domain domain_;
   wire::Writer<wire::CommandMsg> command_writer_;
   wire::Writer<wire::AnnouncementMsg> announce_writer_;

@@ -70,6 +70,7 @@ int run_in_process(const Scenario& scenario, const std::string& scenario_path, c
     std::string id;
     Controller* law = nullptr;
     std::string role;
+    ControllerOutput out;
     wire::CommandMsg cmd;
   };
   std::vector<Participant> participants;
@@ -159,7 +160,8 @@ int run_in_process(const Scenario& scenario, const std::string& scenario_path, c
     in.time_s = static_cast<double>(state.header.t_ns) * 1e-9;
     in.phase = phase;
     for (auto& p : participants) {
-      ControllerOutput o;
+      ControllerOutput& o = p.out;
+      o.recycle();  // empty, as a fresh output; the law may reuse last step's storage
       p.law->compute(in, o);
       wire::CommandMsg& cmd = p.cmd;
       cmd.header.run_id = run_id;
@@ -170,9 +172,9 @@ int run_in_process(const Scenario& scenario, const std::string& scenario_path, c
       cmd.channels.resize(o.channels.size());
       for (size_t i = 0; i < o.channels.size(); ++i) {
         cmd.channels[i].channel = o.channels[i].first;
-        cmd.channels[i].values = std::move(o.channels[i].second);
+        cmd.channels[i].values = o.channels[i].second;
       }
-      cmd.diagnostics = std::move(o.diagnostics);
+      cmd.diagnostics = o.diagnostics;
       if (auto why = check_command_content(cmd, scenario.robot))
         throw std::runtime_error("controller " + p.id + " at step " + std::to_string(k) + ": command " + *why);
       recorder.command(cmd, p.role, t);

@@ -15,6 +15,48 @@ void ControllerOutput::set(const std::string& channel, std::vector<double> value
   channels.emplace_back(channel, std::move(values));
 }
 
+void ControllerOutput::set_values(const std::string& channel, const double* values, size_t n) {
+  for (auto& [name, v] : channels)
+    if (name == channel) {
+      v.assign(values, values + n);
+      return;
+    }
+  for (auto it = spare_channels_.begin(); it != spare_channels_.end(); ++it)
+    if (it->first == channel) {
+      channels.push_back(std::move(*it));
+      spare_channels_.erase(it);
+      channels.back().second.assign(values, values + n);
+      return;
+    }
+  channels.emplace_back(channel, std::vector<double>(values, values + n));
+}
+
+void ControllerOutput::set_diagnostics(const std::vector<std::string>& names, const double* values) {
+  auto same_names = [&](const std::vector<std::pair<std::string, double>>& d) {
+    if (d.size() != names.size()) return false;
+    for (size_t k = 0; k < names.size(); ++k)
+      if (d[k].first != names[k]) return false;
+    return true;
+  };
+  if (!same_names(diagnostics)) {
+    if (same_names(spare_diagnostics_)) {
+      diagnostics.swap(spare_diagnostics_);
+    } else {
+      diagnostics.clear();
+      diagnostics.reserve(names.size());
+      for (const auto& name : names) diagnostics.emplace_back(name, 0.0);
+    }
+  }
+  for (size_t k = 0; k < names.size(); ++k) diagnostics[k].second = values[k];
+}
+
+void ControllerOutput::recycle() {
+  spare_channels_.clear();
+  spare_channels_.swap(channels);
+  spare_diagnostics_.clear();
+  spare_diagnostics_.swap(diagnostics);
+}
+
 int clip_to_limits(double* values, const std::vector<double>& limits) {
   int clipped = 0;
   for (std::size_t i = 0; i < limits.size(); ++i) {

@@ -244,17 +244,15 @@ class DecoupledController : public Controller {
     law(restarted);
     nominal_.decouple(x_d_ddot_, v_, tau_star_, tau_);
     const int n = nominal_.model().n_joints;
-    out.set("joints", std::vector<double>(tau_.data(), tau_.data() + n));
-    out.set("wheels", std::vector<double>(tau_.data() + n, tau_.data() + n + 3));
+    out.set_values("joints", tau_.data(), static_cast<size_t>(n));
+    out.set_values("wheels", tau_.data() + n, 3);
     for (int i = 0; i < d_; ++i) {
       signal_[x_d_slot_ + i] = x_d_[i];
       signal_[e1_slot_ + i] = e1_[i];
       signal_[e2_slot_ + i] = e2_[i];
       signal_[tau_star_slot_ + i] = tau_star_[i];
     }
-    out.diagnostics.clear();
-    out.diagnostics.reserve(signal_names_.size());
-    for (size_t k = 0; k < signal_names_.size(); ++k) out.diagnostics.emplace_back(signal_names_[k], signal_[k]);
+    out.set_diagnostics(signal_names_, signal_.data());
   }
 
  protected:

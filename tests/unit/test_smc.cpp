@@ -569,5 +569,36 @@ TEST(Params, EveryShippedChapter4ScenarioValidates) {
   }
 }
 
+// The control laws as the runtime steps them (make_controller; one output per controller,
+// recycle()d before each compute): after the first steps a step allocates nothing.
+TEST(SlidingMode, ControllerStepDoesNotAllocateAfterWarmUp) {
+  for (const std::string type : {"csmc", "asmc", "avsc"}) {
+    const Scenario s = setpoint_scenario(type, json::object());
+    PlantModel plant(s);
+    auto law = make_controller(s, s.controllers[0]);
+    const PlantSnapshot snap = plant.snapshot();
+    ControllerOutput out;
+    for (int k = 0; k < 20; ++k) {
+      out.recycle();
+      g_allocations = 0;
+      g_counting = true;
+      law->compute(ControllerInput{k, k * s.dt_s, "p", &snap}, out);
+      g_counting = false;
+      if (k >= 2) EXPECT_EQ(g_allocations.load(), 0) << type << " step " << k;
+    }
+    // A recycled output holds exactly what a fresh one would.
+    auto a = make_controller(s, s.controllers[0]), b = make_controller(s, s.controllers[0]);
+    ControllerOutput reused;
+    for (int k = 0; k < 5; ++k) {
+      ControllerOutput fresh;
+      a->compute(ControllerInput{k, k * s.dt_s, "p", &snap}, fresh);
+      reused.recycle();
+      b->compute(ControllerInput{k, k * s.dt_s, "p", &snap}, reused);
+      EXPECT_EQ(reused.channels, fresh.channels) << type << " step " << k;
+      EXPECT_EQ(reused.diagnostics, fresh.diagnostics) << type << " step " << k;
+    }
+  }
+}
+
 }  // namespace
 }  // namespace ffsr

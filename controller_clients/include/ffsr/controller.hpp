@@ -30,6 +30,22 @@ struct ControllerOutput {
   /// named "name {unit}"; recorded in diagnostics_<controller>.csv.
   std::vector<std::pair<std::string, double>> diagnostics;
   void set(const std::string& channel, std::vector<double> values);
+  /// set(), copying `n` values into storage the output already has for the channel (this
+  /// step's, or last step's kept by recycle()).
+  void set_values(const std::string& channel, const double* values, size_t n);
+  /// diagnostics = the `names` with `values`, reusing the names already held (this step's, or
+  /// last step's kept by recycle()) when they are the same list.
+  void set_diagnostics(const std::vector<std::string>& names, const double* values);
+  /// Empties the output for the next step as a fresh one would be, but keeps its channels and
+  /// diagnostics aside for set_values and set_diagnostics to reuse (what they do not reuse is
+  /// dropped at the next recycle): a caller that steps a law with one output calls it before
+  /// each compute, and a law that writes the same channels and names every step allocates nothing
+  /// for them.
+  void recycle();
+
+ private:
+  std::vector<std::pair<std::string, std::vector<double>>> spare_channels_;
+  std::vector<std::pair<std::string, double>> spare_diagnostics_;
 };
 
 class Controller {
