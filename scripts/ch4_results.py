@@ -709,7 +709,7 @@ def main():
     kmax = max(np.nanmax(var["asmc_literal_sampled"].diag("asmc")["gain_" + c]) for c in CH)
     md.append("**The literal form is not reproduced.** With (4.19)-(4.24) as printed, f** ∝ ‖B̂‖‖q̇‖ ∝ ‖q̇‖² drives k "
               "up to %.1f rad/s² mid-manoeuvre. At dt = 0.01 s with the printed boundary layer the sampled law "
-              "chatters (k dt/ε ≫ 2): the run ends in a **%s** at t = %.2f s (%s) after torques of %.0f N m. With the "
+              "chatters (k dt/ε ≫ 2): the run ends **`%s`** at t = %.2f s (%s) after torques of %.0f N m. With the "
               "sampled-layer floor it settles in %s s, with torque peaks of %s N m, far outside the thesis's "
               "\"similar ranges\".\n"
               % (kmax, lit_end, lit_run.t[-1], lit_run.summary.get("end_detail", ""), lit_peak,
@@ -862,7 +862,7 @@ def main():
     md.append("![comparison](%s)\n" % fig_files["compare"])
 
     md.append("## Momentum\n")
-    md.append("In all %d runs (the faulted literal-ASMC run included, up to its fault) the total angular momentum "
+    md.append("In all %d runs (the literal-ASMC run included, up to its end) the total angular momentum "
               "including the wheels stays at its initial value, zero: largest |L - L(0)| / max body |L| = %.1e, "
               "|L(0)| / max body |L| = %.1e.\n" % (len(mom) + len(extra_momentum), worst_mom, worst_L0))
 

@@ -67,7 +67,8 @@ class Runner:
 
     def run(self, name, scenario, may_fault=False):
         """Writes the scenario and runs it; returns (results folder, wall time in s). A run that
-        ends in a fault is an error unless `may_fault`. With `reuse`, a finished folder is read
+        ends in a fault, or `error` on the plant's divergence check, is an error unless `may_fault`
+        (a run meant to show a law failing). With `reuse`, a finished folder is read
         instead of run again (for editing a page only)."""
         path = os.path.join(self.results, "scenarios", name + ".json")
         with open(path, "w") as f:
@@ -82,7 +83,8 @@ class Runner:
                            env=self.env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         wall = time.time() - t0
         self.wall += wall
-        if p.returncode != 0 and not (may_fault and p.returncode == 2):
+        diverged = p.returncode == 1 and "plant diverged" in p.stdout
+        if p.returncode != 0 and not (may_fault and (p.returncode == 2 or diverged)):
             raise RuntimeError("ffsr run %s failed (%d):\n%s" % (path, p.returncode, p.stdout))
         print("  %-40s %5.1f s" % (name, wall), flush=True)
         return out, wall
