@@ -144,23 +144,34 @@ def replay_beside_pingpong(bin_dir, scenario, state_csv, env, cpu):
             proc.wait()
 
 
-def skeleton(bin_dir, scenario, env, physics, steps=3000):
-    """One skeleton lockstep run: the plant's JSON line (period, work, overhead, us)."""
+def skeleton(bin_dir, scenario, env, physics, steps=3000, pinned=True, shadows=0, silent=0):
+    """One skeleton lockstep run: the plant's JSON line (period, work, overhead, us), with "cpu":
+    each process's CPU time per step by its id ("plant", "orchestrator", a controller's id).
+    pinned: placed as --pin-cpus places a run, else as the default run (no taskset, no nice).
+    shadows: that many more controllers answering every State, which the plant does not wait for;
+    silent: that many more (the scenario's next controllers) reading State only."""
     exe = os.path.join(bin_dir, "ffsr-wire-bench")
     rid = "skeleton_%d_%d" % (os.getpid(), int(time.time() * 1000) % 100000000)
-    pin = on_cpu if os.cpu_count() > 1 else (lambda c: [])
+    pin = on_cpu if pinned and os.cpu_count() > 1 else (lambda c: [])
+    nice = ["nice", "-n", "19"] if pinned else []
     base = [exe, "--scenario", scenario, "--run-id", rid, "--skeleton"]
-    others = [subprocess.Popen(["nice", "-n", "19"] + pin(1) + base + ["orchestrator"], env=env,
-                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL),
-              subprocess.Popen(pin(1) + base + ["controller"], env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
-    r = sh(pin(0) + base + ["plant", "--steps", str(steps)] + (["--physics"] if physics else ["--work-us", "120"]),
-           env=env, timeout=120)
+    roles = [nice + pin(1) + base + ["orchestrator"], pin(1) + base + ["controller"]]
+    roles += [pin(1) + base + ["controller", "--index", str(i), "--silent"] for i in range(1, silent + 1)]
+    roles += [pin(1) + base + ["controller", "--index", str(100 + j)] for j in range(1, shadows + 1)]
+    others = [subprocess.Popen(r, env=env, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True) for r in roles]
+    r = sh(pin(0) + base + ["plant", "--steps", str(steps), "--readers", str(len(roles))] +
+           (["--physics"] if physics else ["--work-us", "120"]), env=env, timeout=180)
+    out = json.loads(r.stdout.strip().splitlines()[-1])
+    out["cpu"] = {"plant": out["cpu_us_per_step"]}
     for p in others:
         try:
-            p.wait(timeout=10)
-        except subprocess.TimeoutExpired:
+            text, _ = p.communicate(timeout=10)
+            line = json.loads(text.strip().splitlines()[-1])
+            out["cpu"][line["id"]] = line["cpu_us_per_step"]
+        except (subprocess.TimeoutExpired, ValueError, IndexError):
             p.kill()
-    return json.loads(r.stdout.strip().splitlines()[-1])
+            p.wait()
+    return out
 
 
 def ddsperf_one_way_us(size, seconds, env, ping_cpu, pong_cpu):
@@ -247,6 +258,7 @@ def main():
     multi, pinned, alone, alone_parts, rt_small, rt_state, inproc, bare_writes = [], [], [], [], [], [], [], []
     quiet, beside = [], []  # (c): the replay pinned to CPU 0, other CPUs idle / CPU 1 busy with a ping-pong
     skel_spin, skel_physics = [], []  # (s)
+    skel_default, skel_mission = [], []  # floors: (s') in the default placement; the mission's skeleton
     bare = []  # (a0): us per step of the integration alone
     mission_multi, mission_inproc = [], []  # real-time factors
     shadow_counts = [1] if a.quick else [1, 2, 4, 8]
@@ -254,6 +266,9 @@ def main():
     arm_links = [3, 7]
     arm_alone, arm_multi = {n: [] for n in arm_links}, {n: [] for n in arm_links}  # us per step
     mission = os.path.join(ROOT, "configs", "ch5_mission.json")
+    mission_spec = json.load(open(mission))
+    mission_silent = len(mission_spec["controllers"]) - 1
+    skel_shadow = {k: [] for k in shadow_counts}
     variants = {k: shadow_variant(a.scenario, k, os.path.join(work, "shadow%d.json" % k)) for k in shadow_counts}
     arms = {n: arm_variant(n, os.path.join(work, "arm%d.json" % n)) for n in arm_links}
     traces = {"": [], "--pin-cpus": []}
@@ -319,6 +334,13 @@ def main():
             beside.append(replay_beside_pingpong(a.bin, a.scenario, os.path.join(out, "state.csv"), env, 1))
         skel_spin.append(skeleton(a.bin, a.scenario, env, False))
         skel_physics.append(skeleton(a.bin, a.scenario, env, True))
+        # The floors of the targets: the same skeleton in the default placement, with 1, 2, 4, 8
+        # shadow controllers, and the mission's plant with its six controllers (the approach: one
+        # answers, five read State only).
+        skel_default.append(skeleton(a.bin, a.scenario, env, True, pinned=False))
+        for k in shadow_counts:
+            skel_shadow[k].append(skeleton(a.bin, a.scenario, env, True, pinned=False, shadows=k))
+        skel_mission.append(skeleton(a.bin, mission, env, True, pinned=False, silent=mission_silent))
         w = sh([os.path.join(a.bin, "ffsr-wire-bench"), "--scenario", a.scenario], env=env)
         bare_writes.append(json.loads(w.stdout.strip().splitlines()[-1]))
         rt_small.append(ddsperf_round_trip_us(12, 4, env))
@@ -467,36 +489,70 @@ law ({laws:.0f} us), the checks and conversions on every sample, and the orchest
 controller's core.
 """ if not met else ""
     # The targets (issue 15), each a ratio of quantities measured in the same repetition.
-    def ratio_row(what, limit, per_rep, at_most=True, fmt="%.2f"):
+    def ratio_row(what, limit, per_rep, at_most=True, fmt="%.2f", bound=()):
+        """A target's row; `bound`: per repetition, the best value the protocol alone allows,
+        from the skeleton (s) of the same repetition (nothing for a target it does not bound)."""
         per_rep = [x for x in per_rep if x == x]
+        bound = [x for x in bound if x == x]
         value = statistics.median(per_rep) if per_rep else float("nan")
         ok = (value <= limit) if at_most else (value >= limit)
-        return ("| %s | %s %s | **%s** | %s | %s |" % (what, "<=" if at_most else ">=", fmt % limit, fmt % value,
-                                                       ", ".join(fmt % x for x in per_rep), "met" if ok else "**missed**"), ok)
+        b = statistics.median(bound) if bound else float("nan")
+        b_ok = (b <= limit) if at_most else (b >= limit)
+        b_cell = ("%s (%s)" % (fmt % b, ", ".join(fmt % x for x in bound))) if bound else "—"
+        verdict = "met" if ok else ("**missed**; the bound is beyond the limit" if bound and not b_ok else "**missed**")
+        return ("| %s | %s %s | **%s** | %s | %s | %s |" % (what, "<=" if at_most else ">=", fmt % limit, fmt % value,
+                                                            ", ".join(fmt % x for x in per_rep), b_cell, verdict), ok)
 
     us_a = [1e6 / x for x in alone]
+    c0_id = controllers[0] if controllers else ""
+    def law_of(t):  # the first controller's law, median of a run's trace (us)
+        w = "controller_" + c0_id
+        return t[(w, "compute_end")][0] - t[(w, "compute_begin")][0] if (w, "compute_end") in t and (w, "compute_begin") in t else float("nan")
+    laws_rep = [law_of(t) for t in traces[""]]
     targets = [
         ratio_row("(a)/(a0): plant alone vs the bare integration", 1.15, [x / y for x, y in zip(us_a, bare)]),
-        ratio_row("(i)/(a): in one process vs the plant alone", 1.15, [1e6 / x / y for x, y in zip(inproc, us_a)]),
-        ratio_row("(m')/(a): separate processes, `--pin-cpus`, vs the plant alone", 1.6, [1e6 / x / y for x, y in zip(pinned, us_a)]),
-        ratio_row("(m)/(a): separate processes, default placement, vs the plant alone", 2.0, [1e6 / x / y for x, y in zip(multi, us_a)]),
-        ratio_row("orchestrator CPU per step, default placement [us]", 25, [c.get("orchestrator", float("nan")) for c in cpu_use[""]], fmt="%.0f"),
-        ratio_row("orchestrator CPU per step, `--pin-cpus` [us]", 25, [c.get("orchestrator", float("nan")) for c in cpu_use["--pin-cpus"]], fmt="%.0f"),
+        ratio_row("(i)/(a): in one process vs the plant alone", 1.15, [1e6 / x / y for x, y in zip(inproc, us_a)],
+                  bound=[(y + l) / y for y, l in zip(us_a, laws_rep)]),
+        ratio_row("(m')/(a): separate processes, `--pin-cpus`, vs the plant alone", 1.6, [1e6 / x / y for x, y in zip(pinned, us_a)],
+                  bound=[(k["period_us"] + l) / k["work_us"] for k, l in zip(skel_physics, laws_rep)]),
+        ratio_row("(m)/(a): separate processes, default placement, vs the plant alone", 2.0, [1e6 / x / y for x, y in zip(multi, us_a)],
+                  bound=[(k["period_us"] + l) / k["work_us"] for k, l in zip(skel_default, laws_rep)]),
+        ratio_row("orchestrator CPU per step, default placement [us]", 25, [c.get("orchestrator", float("nan")) for c in cpu_use[""]], fmt="%.0f",
+                  bound=[k["cpu"].get("orchestrator", float("nan")) for k in skel_default]),
+        ratio_row("orchestrator CPU per step, `--pin-cpus` [us]", 25, [c.get("orchestrator", float("nan")) for c in cpu_use["--pin-cpus"]], fmt="%.0f",
+                  bound=[k["cpu"].get("orchestrator", float("nan")) for k in skel_physics]),
     ]
     for c in controllers:
         w = "controller_" + c
         extra = [cu.get(w, float("nan")) - (t[(w, "compute_end")][0] - t[(w, "compute_begin")][0])
                  for cu, t in zip(cpu_use[""], traces[""]) if (w, "compute_end") in t and (w, "compute_begin") in t]
-        targets.append(ratio_row(f"controller {c}: CPU per step beyond its control law, default placement [us]", 15, extra, fmt="%.0f"))
+        targets.append(ratio_row(f"controller {c}: CPU per step beyond its control law, default placement [us]", 15, extra, fmt="%.0f",
+                                 bound=[k["cpu"].get(c, float("nan")) for k in skel_default]))
     if mission_multi:
-        targets.append(ratio_row("mission `configs/ch5_mission.json`: real-time factor, separate processes", 4, mission_multi, False, "%.1f"))
+        targets.append(ratio_row("mission `configs/ch5_mission.json`: real-time factor, separate processes", 4, mission_multi, False, "%.1f",
+                                 bound=[1e6 * mission_spec["dt_s"] / k["period_us"] for k in skel_mission]))
         targets.append(ratio_row("mission: real-time factor, in one process (`--in-process`)", 8, mission_inproc, False, "%.1f"))
     for k in shadow_counts:
         targets.append(ratio_row(f"{k} shadow controller{'s' if k > 1 else ''}: added step time per shadow, as a share of the step without (default placement)",
-                                 0.10, [(x / y - 1) / k for x, y in zip(shadow_period[k], shadow_period[0])]))
+                                 0.10, [(x / y - 1) / k for x, y in zip(shadow_period[k], shadow_period[0])],
+                                 bound=[(sk["period_us"] - s0["period_us"]) / k / y for sk, s0, y in zip(skel_shadow[k], skel_default, shadow_period[0])]))
     targets.append(ratio_row("arm of 7 vs 3 links: plant alone, cost ratio (linear: 7/3)", 7 / 3, [x / y for x, y in zip(arm_alone[7], arm_alone[3])]))
     targets.append(ratio_row("arm of 7 vs 3 links: separate processes, step ratio (linear: 7/3)", 7 / 3, [x / y for x, y in zip(arm_multi[7], arm_multi[3])]))
     target_table = "\n".join(r for r, ok in targets)
+    def skel_row(what, runs):
+        if not runs:
+            return ""
+        return "| %s | %.0f | %s | %.0f | %s |" % (
+            what, med(k["period_us"] for k in runs), ", ".join("%.0f" % k["period_us"] for k in runs), med(k["work_us"] for k in runs),
+            ", ".join("%s %.0f" % (w.replace("_", " "), med(k["cpu"].get(w, float("nan")) for k in runs)) for w in runs[0]["cpu"]))
+    skeleton_rows = "" if not skel_physics else "\n".join(
+        ["The skeletons behind the bounds (medians; CPU time per step of each process, user + system, all threads):", "",
+         "| skeleton (scenario's physics as the plant's work) | period [us] | repetitions | physics alone [us] | CPU per step [us] |",
+         "|---|---|---|---|---|",
+         skel_row("default scenario, placed as `--pin-cpus`", skel_physics),
+         skel_row("default scenario, default placement", skel_default)] +
+        [skel_row("default scenario, default placement, %d shadow%s" % (k, "" if k == 1 else "s"), skel_shadow[k]) for k in shadow_counts] +
+        [skel_row("mission, default placement (1 answering, %d reading)" % mission_silent, skel_mission)])
     met_count = sum(ok for r, ok in targets)
     scaling_rows = "\n".join(
         ["| default scenario, %d shadow controller%s (`ffsr run`) | %.0f us/step | %s |" % (
@@ -524,9 +580,24 @@ mean much.
 Each target is a ratio of two quantities measured in the same repetition; the value is the median
 of the repetitions' ratios. {met_count} of {len(targets)} met.
 
-| target | limit | measured | repetitions | |
-|---|---|---|---|---|
+The bound is the best value the protocol alone allows on this machine, measured in the same
+repetition by the skeleton lockstep (s) (`ffsr-wire-bench --skeleton`: the same processes, topics,
+QoS and samples, each process answering at once; no control law, no checks, no recording):
+- (i)/(a): the plant alone plus the control law, over the plant alone: a step in one process does
+  both, one after the other.
+- (m')/(a) and (m)/(a): the skeleton's step with the scenario's physics, plus the control law, over
+  the same physics alone in the skeleton's process; placed as the run is.
+- the CPU rows: the skeleton's orchestrator and controller, which only take the samples and answer.
+- the mission: its skeleton (its plant, one controller answering and the other
+  {mission_silent} reading State, as in the approach phase): 1 ms over its step period.
+- the shadows: what each skeleton shadow (answering every State) adds to the skeleton's step, as
+  a share of the real step without shadows.
+
+| target | limit | measured | repetitions | bound (repetitions) | |
+|---|---|---|---|---|---|
 {target_table}
+
+{skeleton_rows}
 
 ## Measurements
 

@@ -14,9 +14,9 @@ constexpr uint8_t kHeader = 0x01, kFooter = 0x02, kSchema = 0x03, kChannel = 0x0
                   kChunk = 0x06, kMessageIndex = 0x07, kChunkIndex = 0x08, kStatistics = 0x0B,
                   kSummaryOffset = 0x0E, kDataEnd = 0x0F;
 constexpr const char* kCompression = "zstd";
-// zstd's default level: the default mission's JSON messages shrink 4.6 times (docs/interface.md),
-// at some 100 MB of messages per second of the recorder thread.
-constexpr int kZstdLevel = 3;
+// zstd's fastest regular level (1; its default, 3, compresses a little better at about twice
+// the recorder thread's time: docs/performance.md).
+constexpr int kZstdLevel = 1;
 constexpr char kMagic[8] = {'\x89', 'M', 'C', 'A', 'P', '0', '\r', '\n'};
 
 // Little-endian fields.

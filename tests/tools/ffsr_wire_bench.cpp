@@ -15,14 +15,25 @@
 // step, fill the State that is sent), timed first alone in the same process, without messages.
 //   ffsr-wire-bench --scenario FILE --skeleton plant|controller|orchestrator --run-id R
 //                   [--steps N] [--work-us W | --physics] [--secure KEYS_DIR]
+//                   [--index I [--silent]]           (controller)
+//                   [--answers A] [--readers R]      (plant)
 // (--secure: DDS Security with the role's identity of an `ffsr keys init` folder of the scenario.)
+// More controllers make the floor of a bigger run: controller I is the scenario's controller I
+// (its own Command{0}), or, past the last, a copy of the first named FIRST_shadowI; a --silent
+// one only reads State, as a controller that takes no part in a phase does. The plant waits for
+// --readers State readers (the controllers and the orchestrator) and integrates step k once it
+// holds Command{k} from --answers writers. Every role prints its process's CPU time per step
+// (user + system, all threads) in its JSON line, measured from step 20 to its last.
 #include <unistd.h>
+
+#include <time.h>
 
 #include <atomic>
 #include <chrono>
 #include <cstdio>
 #include <mutex>
 #include <optional>
+#include <set>
 #include <thread>
 
 #include "ffsr/cli.hpp"
@@ -44,12 +55,43 @@ constexpr int64_t kEnd = -99;  // a State for this step ends the skeleton
 
 double now_us() { return ffsr::wall_seconds() * 1e6; }  // the project's steady clock
 
+double process_cpu_us() {
+  timespec ts{};
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) * 1e6 + static_cast<double>(ts.tv_nsec) * 1e-3;
+}
+
+/// CPU time per step from step `kFrom` on: sample(k) at every step seen, per_step() at the end.
+struct CpuPerStep {
+  static constexpr int64_t kFrom = 20;
+  int64_t first = -1, last = -1;
+  double cpu_first = 0, cpu_last = 0;
+  void sample(int64_t step) {
+    if (step < kFrom) return;
+    (first < 0 ? cpu_first : cpu_last) = process_cpu_us();
+    (first < 0 ? first : last) = step;
+  }
+  double per_step() const { return last > first ? (cpu_last - cpu_first) / static_cast<double>(last - first) : 0.0; }
+};
+
+struct SkeletonOptions {
+  long steps = 2000;
+  double work_us = 120;
+  bool physics = false;
+  bool silent = false;  // controller: reads State, never answers
+  size_t answers = 1;   // plant: Command{k} from this many writers before it integrates step k
+  size_t readers = 2;   // plant: State readers to match before it starts
+};
+
 int skeleton(const std::string& role, const std::string& run_id, const ffsr::wire::StateMsg& state0,
-             const ffsr::wire::CommandMsg& command0, const ffsr::Scenario& scenario, long steps, double work_us,
-             bool physics) {
+             const ffsr::wire::CommandMsg& command0, const ffsr::Scenario& scenario, const SkeletonOptions& o) {
+  const long steps = o.steps;
+  const double work_us = o.work_us;
+  const bool physics = o.physics;
   const int domain_id = scenario.runtime.domain_id;
   using namespace ffsr::wire;
   Domain domain(domain_id, run_id, role == "controller" ? command0.header.writer_id : role);
+  CpuPerStep cpu;
   std::atomic<bool> done{false};
   std::mutex mu;
   if (role == "controller" || role == "orchestrator") {
@@ -76,6 +118,8 @@ int skeleton(const std::string& role, const std::string& run_id, const ffsr::wir
         if (st.header.step == kEnd) done = true;
         if (st.header.step <= last) continue;
         last = st.header.step;
+        cpu.sample(last);
+        if (o.silent) continue;
         if (commands) {
           CommandMsg c = command0;
           c.header.step = st.header.step;
@@ -92,6 +136,9 @@ int skeleton(const std::string& role, const std::string& run_id, const ffsr::wir
       }
     });
     while (!done) std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    std::lock_guard<std::mutex> lock(mu);
+    std::printf("{\"role\": \"%s\", \"id\": \"%s\", \"cpu_us_per_step\": %.2f}\n", role.c_str(),
+                domain.participant_id().c_str(), cpu.per_step());
     return 0;
   }
   if (role != "plant") throw std::runtime_error("--skeleton: expected plant, controller or orchestrator, got " + role);
@@ -100,10 +147,11 @@ int skeleton(const std::string& role, const std::string& run_id, const ffsr::wir
   Reader<GrantMsg> grants(domain);
   // Wait for both readers of State and both writers towards the plant; then State{0} is written
   // again every 100 ms until it is answered (a tool, not the runtime: a first sample may be lost).
-  while (states.matched_reader_ids().size() < 2 || commands.matched_writer_ids().empty() || grants.matched_writer_ids().empty())
+  while (states.matched_reader_ids().size() < o.readers || commands.matched_writer_ids().empty() || grants.matched_writer_ids().empty())
     std::this_thread::sleep_for(std::chrono::milliseconds(10));
   int64_t k = 0;
   bool have_command = false, have_grant = false, worked = false;
+  std::set<std::string> answered;  // the writers of Command{k} so far
   double t_first = 0, t_last = 0;
   const long warm_up = 20;
   StateMsg st = state0;
@@ -126,6 +174,7 @@ int skeleton(const std::string& role, const std::string& run_id, const ffsr::wir
   ffsr::PlantModel model(scenario);
   double in_loop_us = 0;  // the physics' own time inside the loop
   auto publish = [&] {
+    cpu.sample(k);
     st.header.step = k;
     st.header.t_ns = ffsr::step_time_ns(k, scenario.dt_s);
     if (k == warm_up) t_first = now_us();
@@ -151,13 +200,15 @@ int skeleton(const std::string& role, const std::string& run_id, const ffsr::wir
     }
     if (!(worked && have_grant)) return;
     have_command = have_grant = worked = false;
+    answered.clear();
     ++k;
     publish();
   };
   commands.on_data([&] {
     std::lock_guard<std::mutex> lock(mu);
     for (const auto& c : commands.take())
-      if (c.header.step == k) have_command = true;
+      if (c.header.step == k && answered.insert(c.header.writer_id).second && answered.size() >= o.answers)
+        have_command = true;
     advance();
   });
   grants.on_data([&] {
@@ -182,8 +233,8 @@ int skeleton(const std::string& role, const std::string& run_id, const ffsr::wir
   }
   const double period = (t_last - t_first) / static_cast<double>(steps);
   const double work = physics ? alone_us : work_us;
-  std::printf("{\"steps\": %ld, \"period_us\": %.2f, \"work_us\": %.2f, \"overhead_us\": %.2f, \"physics\": %s, \"physics_in_loop_us\": %.2f}\n",
-              steps, period, work, period - work, physics ? "true" : "false", in_loop_us / static_cast<double>(steps));
+  std::printf("{\"steps\": %ld, \"period_us\": %.2f, \"work_us\": %.2f, \"overhead_us\": %.2f, \"physics\": %s, \"physics_in_loop_us\": %.2f, \"cpu_us_per_step\": %.2f}\n",
+              steps, period, work, period - work, physics ? "true" : "false", in_loop_us / static_cast<double>(steps), cpu.per_step());
   return 0;
 }
 
@@ -191,7 +242,7 @@ int skeleton(const std::string& role, const std::string& run_id, const ffsr::wir
 
 int main(int argc, char** argv) {
   try {
-    ffsr::Args args(argc, argv, {"physics"});
+    ffsr::Args args(argc, argv, {"physics", "silent"});
     const ffsr::Scenario scenario = ffsr::load_scenario(args.required("scenario"));
     const long n = static_cast<long>(args.number("writes", 20000));
     ffsr::PlantModel model(scenario);
@@ -200,20 +251,31 @@ int main(int argc, char** argv) {
     state.phase = scenario.phases.front().name;
     state.assignment = ffsr::phase_assignment(scenario.phases.front());
     state.plant = model.snapshot();
-    auto law = ffsr::make_controller(scenario, scenario.controllers.front());
+    // Controller --index I: the scenario's controller I, or past the last a shadow of the first.
+    const auto index = static_cast<size_t>(args.number("index", 0));
+    const auto& spec = scenario.controllers.at(index < scenario.controllers.size() ? index : 0);
+    auto law = ffsr::make_controller(scenario, spec);
     ffsr::ControllerOutput out;
     law->compute(ffsr::ControllerInput{0, 0.0, state.phase, &state.plant}, out);
     ffsr::wire::CommandMsg command;
-    command.header = ffsr::wire::Header{state.header.run_id, 0, 0, 0, scenario.controllers.front().id};
+    command.header = ffsr::wire::Header{state.header.run_id, 0, 0, 0,
+                                        index < scenario.controllers.size() ? spec.id : spec.id + "_shadow" + std::to_string(index)};
     for (auto& [channel, values] : out.channels) command.channels.push_back(ffsr::wire::ChannelCommand{channel, values});
     command.diagnostics = out.diagnostics;
     if (args.has("skeleton") && args.has("secure")) {
       const std::string role = args.get("skeleton", "");
       ffsr::wire::use_security(args.get("secure", ""), role == "controller" ? command.header.writer_id : role);
     }
-    if (args.has("skeleton"))
-      return skeleton(args.get("skeleton", ""), args.required("run-id"), state, command, scenario,
-                      static_cast<long>(args.number("steps", 2000)), args.number("work-us", 120), args.has("physics"));
+    if (args.has("skeleton")) {
+      SkeletonOptions o;
+      o.steps = static_cast<long>(args.number("steps", 2000));
+      o.work_us = args.number("work-us", 120);
+      o.physics = args.has("physics");
+      o.silent = args.has("silent");
+      o.answers = static_cast<size_t>(args.number("answers", 1));
+      o.readers = static_cast<size_t>(args.number("readers", 2));
+      return skeleton(args.get("skeleton", ""), args.required("run-id"), state, command, scenario, o);
+    }
 
     // A domain and run of its own: nothing else matches these writers.
     ffsr::wire::Domain domain(scenario.runtime.domain_id, "wire_bench_" + std::to_string(getpid()), "wire_bench");

@@ -284,3 +284,23 @@ TEST(McapWriter, ChunksAreBoundedInSizeAndWrittenWithinASecond) {
 
 }  // namespace
 }  // namespace ffsr
+
+// FIPS 180-4's examples (and NIST's million 'a'), fed in pieces: the digest does not depend on
+// how the input is split, which is how the recorder feeds it (row by row).
+TEST(Sha256, KnownDigestsWhateverTheSplit) {
+  using ffsr::Sha256;
+  EXPECT_EQ(Sha256().hex_digest(), "e3b0c44298fc1c149afbf4c8996fb92427ae41e4649b934ca495991b7852b855");
+  Sha256 abc;
+  abc.update(std::string("a"));
+  abc.update(std::string("bc"));
+  EXPECT_EQ(abc.hex_digest(), "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad");
+  Sha256 two_blocks;
+  two_blocks.update(std::string("abcdbcdecdefdefgefghfghighijhijkijkljklmklmnlmnomnopnopq"));
+  EXPECT_EQ(two_blocks.hex_digest(), "248d6a61d20638b8e5c026930c3e6039a33ce45964ff2167f6ecedd419db06c1");
+  Sha256 million;
+  const std::string chunk(997, 'a');  // not a multiple of the 64-byte block
+  size_t fed = 0;
+  for (; fed + chunk.size() <= 1000000; fed += chunk.size()) million.update(chunk);
+  million.update(std::string(1000000 - fed, 'a'));
+  EXPECT_EQ(million.hex_digest(), "cdc76e5c9914fb9281a1c7e284d73e67f1809a48a497200e046d39ccc7112cd0");
+}

@@ -1,9 +1,9 @@
-// SHA-256 (FIPS 180-4), incremental: the fingerprint of a run's state log.
+// SHA-256 (FIPS 180-4), incremental: the fingerprint of a run's state log. OpenSSL's libcrypto
+// computes it (with the CPU's SHA extensions where it has them).
 #pragma once
 
-#include <array>
 #include <cstddef>
-#include <cstdint>
+#include <memory>
 #include <string>
 
 namespace ffsr {
@@ -11,17 +11,17 @@ namespace ffsr {
 class Sha256 {
  public:
   Sha256();
+  ~Sha256();
+  Sha256(Sha256&&) noexcept;
+  Sha256& operator=(Sha256&&) noexcept;
   void update(const void* data, size_t size);
   void update(const std::string& s) { update(s.data(), s.size()); }
   /// Lower-case hex digest; the object must not be updated afterwards.
   std::string hex_digest();
 
  private:
-  void block(const uint8_t* p);
-  std::array<uint32_t, 8> h_;
-  std::array<uint8_t, 64> buffer_{};
-  size_t buffered_ = 0;
-  uint64_t total_bytes_ = 0;
+  struct Context;  // OpenSSL's EVP_MD_CTX
+  std::unique_ptr<Context> ctx_;
 };
 
 }  // namespace ffsr
