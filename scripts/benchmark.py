@@ -324,6 +324,11 @@ def main():
             mission_multi.append(sm["real_time_factor"])
             mission_inproc.append(si_m["real_time_factor"])
         if a.quick:
+            # The bounds' skeletons, once each, short: every process answers and reports its CPU.
+            for extra, who in ((dict(shadows=1), 4), (dict(silent=mission_silent), 2 + len(mission_spec["controllers"]))):
+                sk = skeleton(a.bin, mission if "silent" in extra else a.scenario, env, True, steps=300, pinned=False, **extra)
+                if len(sk["cpu"]) != who or not all(v > 0 for v in sk["cpu"].values()):
+                    sys.exit("a skeleton (%s) did not report every process's CPU: %s" % (extra, sk))
             rt_small.append(ddsperf_round_trip_us(12, 3, env))
             rt_state.append(ddsperf_round_trip_us(1024, 3, env))
             print("rep %d: multi-process %.0f steps/s (--pin-cpus %.0f), plant alone %.0f steps/s, bare %.0f us/step"
