@@ -83,7 +83,9 @@ class ControllerClient {
   void on_states() {
     std::lock_guard<std::mutex> lock(mu_);
     trace_.mark(last_step_ + 1, "state_in");
-    for (const auto& state : state_reader_.take()) {
+    const size_t n = state_reader_.take_into(states_in_);
+    for (size_t i = 0; i < n; ++i) {
+      const wire::StateMsg& state = states_in_[i];
       if (state.header.run_id != run_id_) continue;
       if (state.header.writer_id == kPlantId) heard_plant_ = true;  // a hello (step -1) or a real State
       if (state.header.step <= last_step_) continue;
@@ -178,6 +180,7 @@ class ControllerClient {
   wire::Domain domain_;
   wire::Writer<wire::CommandMsg> command_writer_;
   wire::Writer<wire::AnnouncementMsg> announce_writer_;
+  std::vector<wire::StateMsg> states_in_;  // what state_reader_ takes into, kept (declared before it)
   wire::Reader<wire::StateMsg> state_reader_;
   wire::Reader<wire::RunStatusMsg> status_reader_;
   std::mutex mu_;

@@ -89,7 +89,9 @@ OrchestratorNode::OrchestratorNode(const Scenario& scenario, const OrchestratorO
 void OrchestratorNode::on_states() {
   std::lock_guard<std::mutex> lock(mu_);
   trace_.mark(last_state_step_ + 1, "state_in");
-  for (auto& s : state_reader_.take()) {
+  const size_t n = state_reader_.take_into(states_in_);
+  for (size_t i = 0; i < n; ++i) {
+    wire::StateMsg& s = states_in_[i];
     if (s.header.writer_id == kPlantId) heard_from(kPlantId);  // a hello too: the plant is alive
     handle_state(s);
   }
@@ -98,7 +100,9 @@ void OrchestratorNode::on_states() {
 void OrchestratorNode::on_commands() {
   std::lock_guard<std::mutex> lock(mu_);
   trace_.mark(last_state_step_, "command_in");
-  for (auto& c : command_reader_.take()) {
+  const size_t n = command_reader_.take_into(commands_in_);
+  for (size_t i = 0; i < n; ++i) {
+    wire::CommandMsg& c = commands_in_[i];
     heard_from(c.header.writer_id);
     handle_command(c);
   }

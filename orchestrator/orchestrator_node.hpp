@@ -120,6 +120,9 @@ class OrchestratorNode {
   wire::Writer<wire::EventMsg> event_writer_;
   wire::Writer<wire::RunStatusMsg> status_writer_;
   wire::Writer<wire::ControlReplyMsg> reply_writer_;
+  // What the readers take into, kept from sample to sample (before the readers: their listeners use them).
+  std::vector<wire::StateMsg> states_in_;
+  std::vector<wire::CommandMsg> commands_in_;
   wire::Reader<wire::StateMsg> state_reader_;
   wire::Reader<wire::CommandMsg> command_reader_;
   wire::Reader<wire::AnnouncementMsg> announce_reader_;

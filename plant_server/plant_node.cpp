@@ -49,7 +49,9 @@ void PlantNode::on_grants() {
   std::lock_guard<std::mutex> lock(mu_);
   trace_.mark(step_, "grant_in");
   last_activity_s_ = wall_seconds();
-  for (auto& g : grant_reader_.take()) {  // only the pinned orchestrator's
+  const size_t n = grant_reader_.take_into(grants_in_);
+  for (size_t i = 0; i < n; ++i) {  // only the pinned orchestrator's
+    wire::GrantMsg& g = grants_in_[i];
     for (const auto& pin : g.roster) domain_.pin(pin.participant_id, pin.participant_guid);
     if (g.header.run_id != options_.run_id) {
       ++rejected_;
@@ -88,7 +90,9 @@ void PlantNode::on_commands() {
   std::lock_guard<std::mutex> lock(mu_);
   trace_.mark(step_, "command_in");
   last_activity_s_ = wall_seconds();
-  for (auto& c : command_reader_.take()) {
+  const size_t n = command_reader_.take_into(commands_in_);
+  for (size_t i = 0; i < n; ++i) {
+    wire::CommandMsg& c = commands_in_[i];
     if (is_hello(c.header, options_.run_id)) {  // a controller's
       heard_.insert(c.header.writer_id);
       continue;

@@ -60,6 +60,9 @@ class PlantNode {
   wire::Writer<wire::StateMsg> state_writer_;
   wire::Writer<wire::AnnouncementMsg> announce_writer_;
   wire::Writer<wire::EventMsg> event_writer_;
+  // What the readers take into, kept from sample to sample (before the readers: their listeners use them).
+  std::vector<wire::GrantMsg> grants_in_;
+  std::vector<wire::CommandMsg> commands_in_;
   wire::Reader<wire::GrantMsg> grant_reader_;
   wire::Reader<wire::CommandMsg> command_reader_;
   wire::Reader<wire::RunStatusMsg> status_reader_;  // the orchestrator is alive (also while paused)

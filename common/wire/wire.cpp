@@ -44,15 +44,46 @@ void check(dds_return_t rc, const char* what) {
 
 std::string str(const char* s) { return s ? std::string(s) : std::string(); }
 
-// Keeps the temporaries a C sample points into alive while it is written.
+// The temporaries a C sample points into while it is written: each Writer keeps one, and a
+// write reuses its arrays (reset() forgets their contents, not their storage), so that a writer
+// allocates nothing per write once warm.
+template <class T>
+struct Pool {
+  std::deque<std::vector<T>> items;
+  size_t used = 0;
+  std::vector<T>& next() {
+    if (used == items.size()) items.emplace_back();
+    auto& v = items[used++];
+    v.clear();
+    return v;
+  }
+};
+struct Bools {
+  std::unique_ptr<bool[]> data;
+  size_t size = 0;
+};
 struct Scratch {
-  std::deque<std::vector<char*>> string_arrays;
-  std::deque<std::vector<ffsr_wire_ChannelAssignment>> assignments;
-  std::deque<std::vector<ffsr_wire_ChannelCommand>> commands;
-  std::deque<std::vector<ffsr_wire_ChannelSource>> sources;
-  std::deque<std::vector<ffsr_wire_NamedValue>> named;
-  std::deque<std::vector<ffsr_wire_Pin>> pins;
-  std::deque<std::unique_ptr<bool[]>> bools;
+  Pool<char*> string_arrays;
+  Pool<ffsr_wire_ChannelAssignment> assignments;
+  Pool<ffsr_wire_ChannelCommand> commands;
+  Pool<ffsr_wire_ChannelSource> sources;
+  Pool<ffsr_wire_NamedValue> named;
+  Pool<ffsr_wire_Pin> pins;
+  std::deque<Bools> bools;
+  size_t bools_used = 0;
+  void reset() {
+    string_arrays.used = assignments.used = commands.used = sources.used = named.used = pins.used = 0;
+    bools_used = 0;
+  }
+  bool* bools_for(size_t n) {
+    if (bools_used == bools.size()) bools.emplace_back();
+    Bools& b = bools[bools_used++];
+    if (b.size < n + 1) {
+      b.data.reset(new bool[n + 1]);
+      b.size = n + 1;
+    }
+    return b.data.get();
+  }
 };
 
 char* cstr(const std::string& s) { return const_cast<char*>(s.c_str()); }
@@ -66,8 +97,7 @@ dds_sequence_double seq(const std::vector<double>& v) {
 }
 
 dds_sequence_bool seq_bool(Scratch& scratch, const std::vector<uint8_t>& v) {
-  scratch.bools.emplace_back(new bool[v.size() + 1]);
-  bool* b = scratch.bools.back().get();
+  bool* b = scratch.bools_for(v.size());
   for (size_t i = 0; i < v.size(); ++i) b[i] = v[i] != 0;
   dds_sequence_bool s;
   s._maximum = s._length = static_cast<uint32_t>(v.size());
@@ -79,9 +109,8 @@ dds_sequence_bool seq_bool(Scratch& scratch, const std::vector<uint8_t>& v) {
 // A C sequence of `items`, each converted by `convert`, in an array that `store` keeps alive
 // while the sample is written.
 template <class CSeq, class CItem, class Items, class Convert>
-CSeq c_seq(std::deque<std::vector<CItem>>& store, const Items& items, Convert convert) {
-  store.emplace_back();
-  auto& arr = store.back();
+CSeq c_seq(Pool<CItem>& store, const Items& items, Convert convert) {
+  auto& arr = store.next();
   for (const auto& x : items) arr.push_back(convert(x));
   CSeq s;
   s._maximum = s._length = static_cast<uint32_t>(arr.size());
@@ -94,16 +123,27 @@ dds_sequence_string seq_str(Scratch& scratch, const std::vector<std::string>& v)
   return c_seq<dds_sequence_string>(scratch.string_arrays, v, cstr);
 }
 
-std::vector<double> vec(const dds_sequence_double& s) { return std::vector<double>(s._buffer, s._buffer + s._length); }
-std::vector<uint8_t> vec(const dds_sequence_bool& s) {
-  std::vector<uint8_t> v(s._length);
-  for (uint32_t i = 0; i < s._length; ++i) v[i] = s._buffer[i] ? 1 : 0;
-  return v;
-}
 std::vector<std::string> vec(const dds_sequence_string& s) {
   std::vector<std::string> v;
   for (uint32_t i = 0; i < s._length; ++i) v.push_back(str(s._buffer[i]));
   return v;
+}
+
+// Into an existing message (a reader's kept one): assign, keeping the storage.
+void put(std::string& dst, const char* s) {
+  if (s)
+    dst.assign(s);
+  else
+    dst.clear();
+}
+void put(std::vector<double>& dst, const dds_sequence_double& s) { dst.assign(s._buffer, s._buffer + s._length); }
+void put(std::vector<uint8_t>& dst, const dds_sequence_bool& s) {
+  dst.resize(s._length);
+  for (uint32_t i = 0; i < s._length; ++i) dst[i] = s._buffer[i] ? 1 : 0;
+}
+void put(std::vector<std::string>& dst, const dds_sequence_string& s) {
+  dst.resize(s._length);
+  for (uint32_t i = 0; i < s._length; ++i) put(dst[i], s._buffer[i]);
 }
 
 template <size_t N>
@@ -115,16 +155,30 @@ ffsr_wire_Header to_c(const Header& h) {
   return ffsr_wire_Header{cstr(h.run_id), h.epoch, h.step, h.t_ns, cstr(h.writer_id)};
 }
 Header from_c(const ffsr_wire_Header& h) { return Header{str(h.run_id), h.epoch, h.step, h.t_ns, str(h.writer_id)}; }
+void put(Header& dst, const ffsr_wire_Header& h) {
+  put(dst.run_id, h.run_id);
+  dst.epoch = h.epoch;
+  dst.step = h.step;
+  dst.t_ns = h.t_ns;
+  put(dst.writer_id, h.writer_id);
+}
 
 dds_sequence_ffsr_wire_ChannelAssignment to_c(Scratch& scratch, const Assignment& a) {
   return c_seq<dds_sequence_ffsr_wire_ChannelAssignment>(scratch.assignments, a, [&](const ChannelAssignment& x) {
     return ffsr_wire_ChannelAssignment{cstr(x.channel), cstr(x.active), seq_str(scratch, x.shadows)};
   });
 }
+void put(Assignment& a, const dds_sequence_ffsr_wire_ChannelAssignment& s) {
+  a.resize(s._length);
+  for (uint32_t i = 0; i < s._length; ++i) {
+    put(a[i].channel, s._buffer[i].channel);
+    put(a[i].active, s._buffer[i].active);
+    put(a[i].shadows, s._buffer[i].shadows);
+  }
+}
 Assignment from_c(const dds_sequence_ffsr_wire_ChannelAssignment& s) {
   Assignment a;
-  for (uint32_t i = 0; i < s._length; ++i)
-    a.push_back(ChannelAssignment{str(s._buffer[i].channel), str(s._buffer[i].active), vec(s._buffer[i].shadows)});
+  put(a, s);
   return a;
 }
 
@@ -209,18 +263,18 @@ template <> struct Traits<StateMsg> {
   }
   static void from(const C& c, StateMsg& m) {
     PlantSnapshot& p = m.plant;
-    m.header = from_c(c.header);
-    m.phase = str(c.phase);
-    m.assignment = from_c(c.assignment);
+    put(m.header, c.header);
+    put(m.phase, c.phase);
+    put(m.assignment, c.assignment);
     m.applied_grant_revision = c.applied_grant_revision;
     copy_from(p.base_quaternion, c.base_quaternion);
     copy_from(p.base_position_m, c.base_position);
     copy_from(p.base_angular_velocity_rad_s, c.base_angular_velocity);
     copy_from(p.base_linear_velocity_m_s, c.base_linear_velocity);
-    p.joint_angles_rad = vec(c.joint_angles);
-    p.joint_rates_rad_s = vec(c.joint_rates);
-    p.wheel_angles_rad = vec(c.wheel_angles);
-    p.wheel_speeds_rad_s = vec(c.wheel_speeds);
+    put(p.joint_angles_rad, c.joint_angles);
+    put(p.joint_rates_rad_s, c.joint_rates);
+    put(p.wheel_angles_rad, c.wheel_angles);
+    put(p.wheel_speeds_rad_s, c.wheel_speeds);
     copy_from(p.end_effector_position_m, c.end_effector_position);
     copy_from(p.end_effector_velocity_m_s, c.end_effector_velocity);
     copy_from(p.angular_momentum_Nms, c.angular_momentum);
@@ -228,11 +282,11 @@ template <> struct Traits<StateMsg> {
     p.kinetic_energy_J = c.kinetic_energy;
     p.max_body_angular_momentum_Nms = c.max_body_angular_momentum;
     p.max_body_linear_momentum_Ns = c.max_body_linear_momentum;
-    p.applied_joint_torque_Nm = vec(c.applied_joint_torque);
-    p.applied_wheel_torque_Nm = vec(c.applied_wheel_torque);
-    p.joint_torque_saturated = vec(c.joint_torque_saturated);
-    p.wheel_torque_saturated = vec(c.wheel_torque_saturated);
-    p.wheel_speed_saturated = vec(c.wheel_speed_saturated);
+    put(p.applied_joint_torque_Nm, c.applied_joint_torque);
+    put(p.applied_wheel_torque_Nm, c.applied_wheel_torque);
+    put(p.joint_torque_saturated, c.joint_torque_saturated);
+    put(p.wheel_torque_saturated, c.wheel_torque_saturated);
+    put(p.wheel_speed_saturated, c.wheel_speed_saturated);
     copy_from(p.end_effector_quaternion, c.end_effector_quaternion);
     copy_from(p.end_effector_angular_velocity_rad_s, c.end_effector_angular_velocity);
     copy_from(p.arm_on_base_force_N, c.arm_on_base_force);
@@ -256,8 +310,8 @@ template <> struct Traits<StateMsg> {
     copy_from(p.orbit_quaternion, c.orbit_quaternion);
     copy_from(p.orbit_euler_321_rad, c.orbit_euler_321);
     copy_from(p.orbit_angular_velocity_rad_s, c.orbit_angular_velocity);
-    p.hinge_angles_rad = vec(c.hinge_angles);
-    p.hinge_rates_rad_s = vec(c.hinge_rates);
+    put(p.hinge_angles_rad, c.hinge_angles);
+    put(p.hinge_rates_rad_s, c.hinge_rates);
     copy_from(p.inertia_kgm2, c.inertia);
     copy_from(p.cm_from_base_m, c.cm_from_base);
     copy_from(p.magnetic_field_T, c.magnetic_field);
@@ -266,11 +320,11 @@ template <> struct Traits<StateMsg> {
     copy_from(p.gravity_gradient_torque_Nm, c.gravity_gradient_torque);
     copy_from(p.aerodynamic_torque_Nm, c.aerodynamic_torque);
     copy_from(p.magnetic_torque_Nm, c.magnetic_torque);
-    p.wheel_torque_command_Nm = vec(c.wheel_torque_command);
-    p.wheel_voltage_V = vec(c.wheel_voltage);
-    p.wheel_current_A = vec(c.wheel_current);
-    p.wheel_energy_J = vec(c.wheel_energy);
-    p.wheel_voltage_saturated = vec(c.wheel_voltage_saturated);
+    put(p.wheel_torque_command_Nm, c.wheel_torque_command);
+    put(p.wheel_voltage_V, c.wheel_voltage);
+    put(p.wheel_current_A, c.wheel_current);
+    put(p.wheel_energy_J, c.wheel_energy);
+    put(p.wheel_voltage_saturated, c.wheel_voltage_saturated);
   }
 };
 
@@ -291,11 +345,17 @@ template <> struct Traits<CommandMsg> {
     c.compute_ns = m.compute_ns;
   }
   static void from(const C& c, CommandMsg& m) {
-    m.header = from_c(c.header);
-    for (uint32_t i = 0; i < c.channels._length; ++i)
-      m.channels.push_back(ChannelCommand{str(c.channels._buffer[i].channel), vec(c.channels._buffer[i].values)});
-    for (uint32_t i = 0; i < c.diagnostics._length; ++i)
-      m.diagnostics.emplace_back(str(c.diagnostics._buffer[i].name), c.diagnostics._buffer[i].value);
+    put(m.header, c.header);
+    m.channels.resize(c.channels._length);
+    for (uint32_t i = 0; i < c.channels._length; ++i) {
+      put(m.channels[i].channel, c.channels._buffer[i].channel);
+      put(m.channels[i].values, c.channels._buffer[i].values);
+    }
+    m.diagnostics.resize(c.diagnostics._length);
+    for (uint32_t i = 0; i < c.diagnostics._length; ++i) {
+      put(m.diagnostics[i].first, c.diagnostics._buffer[i].name);
+      m.diagnostics[i].second = c.diagnostics._buffer[i].value;
+    }
     m.compute_ns = c.compute_ns;
   }
 };
@@ -321,18 +381,24 @@ template <> struct Traits<GrantMsg> {
     c.next_actions = seq_str(sc, m.next_actions);
   }
   static void from(const C& c, GrantMsg& m) {
-    m.header = from_c(c.header);
+    put(m.header, c.header);
     m.revision = c.revision;
+    m.sources.resize(c.sources._length);
     for (uint32_t i = 0; i < c.sources._length; ++i) {
       const auto& s = c.sources._buffer[i];
-      m.sources.push_back(ChannelSource{str(s.channel), static_cast<SourceKind>(s.kind), str(s.controller)});
+      put(m.sources[i].channel, s.channel);
+      m.sources[i].kind = static_cast<SourceKind>(s.kind);
+      put(m.sources[i].controller, s.controller);
     }
-    m.next_phase = str(c.next_phase);
-    m.next_assignment = from_c(c.next_assignment);
+    put(m.next_phase, c.next_phase);
+    put(m.next_assignment, c.next_assignment);
     m.stop = c.stop;
-    for (uint32_t i = 0; i < c.roster._length; ++i)
-      m.roster.push_back(Pin{str(c.roster._buffer[i].participant_id), str(c.roster._buffer[i].participant_guid)});
-    m.next_actions = vec(c.next_actions);
+    m.roster.resize(c.roster._length);
+    for (uint32_t i = 0; i < c.roster._length; ++i) {
+      put(m.roster[i].participant_id, c.roster._buffer[i].participant_id);
+      put(m.roster[i].participant_guid, c.roster._buffer[i].participant_guid);
+    }
+    put(m.next_actions, c.next_actions);
   }
 };
 
@@ -849,7 +915,7 @@ Domain::~Domain() {
 }
 
 template <class Msg>
-Writer<Msg>::Writer(Domain& domain) : domain_(domain) {
+Writer<Msg>::Writer(Domain& domain) : domain_(domain), kept_(std::make_unique<Kept>()) {
   dds_entity_t topic = make_topic<Msg>(domain.participant_handle());
   dds_qos_t* qos = make_qos(Traits<Msg>::durability, Delivery::Reliable, domain.participant_id());
   // Asserted by the domain's own thread while the process runs (Domain::Impl): a reader of
@@ -869,11 +935,19 @@ Writer<Msg>::~Writer() {
   }
 }
 
+// What a writer keeps from write to write: the arrays its C samples point into.
+template <class Msg>
+struct Writer<Msg>::Kept {
+  std::mutex mu;  // a writer may be used by several threads (the orchestrator's events)
+  Scratch scratch;
+};
+
 template <class Msg>
 void Writer<Msg>::write(const Msg& msg) {
-  Scratch scratch;
+  std::lock_guard<std::mutex> lock(kept_->mu);
+  kept_->scratch.reset();
   typename Traits<Msg>::C c{};
-  Traits<Msg>::to(scratch, msg, c);
+  Traits<Msg>::to(kept_->scratch, msg, c);
   check(dds_write(writer_, &c), Traits<Msg>::topic);
 }
 
@@ -890,8 +964,17 @@ std::vector<std::string> Writer<Msg>::matched_reader_ids() const {
   return ids;
 }
 
+// The C sample a reader deserializes every sample into: Cyclone's reader reuses its strings' and
+// sequences' buffers when they are big enough, so a warm reader allocates nothing for it.
 template <class Msg>
-Reader<Msg>::Reader(Domain& domain, Delivery delivery) : domain_(domain), publications_(std::make_unique<Publications>()) {
+struct Reader<Msg>::Sample {
+  typename Traits<Msg>::C c{};
+  ~Sample() { dds_sample_free(&c, Traits<Msg>::desc(), DDS_FREE_CONTENTS); }
+};
+
+template <class Msg>
+Reader<Msg>::Reader(Domain& domain, Delivery delivery)
+    : domain_(domain), publications_(std::make_unique<Publications>()), sample_(std::make_unique<Sample>()) {
   dds_entity_t topic = make_topic<Msg>(domain.participant_handle());
   dds_qos_t* qos = make_qos(Traits<Msg>::durability, delivery, domain.participant_id());
   // Never its own participant's samples: the orchestrator reads the event topic it also writes,
@@ -944,35 +1027,28 @@ void Reader<Msg>::on_data(std::function<void()> callback) {
 }
 
 template <class Msg>
-std::vector<Msg> Reader<Msg>::take(std::vector<Sender>* senders) {
+size_t Reader<Msg>::take_into(std::vector<Msg>& out, std::vector<Sender>* senders) {
   constexpr int kBatch = 64;
-  std::vector<Msg> out;
+  size_t taken = 0;
+  typename Traits<Msg>::C& c = sample_->c;
   for (;;) {
-    void* samples[kBatch] = {nullptr};
     ddsi_serdata* serdata[kBatch] = {nullptr};
     dds_sample_info_t infos[kBatch];
-    // State: the serialized samples (dds_takecdr), kept as they came for run.mcap, and read
-    // into the C type as dds_take would. Everything else: dds_take's loaned samples.
-    constexpr bool kKeepCdr = std::is_same_v<Msg, StateMsg>;
-    dds_return_t n = kKeepCdr ? dds_takecdr(reader_, serdata, kBatch, infos, DDS_ANY_STATE)
-                              : dds_take(reader_, samples, infos, kBatch, kBatch);
+    // The serialized samples (dds_takecdr), read into the kept C sample as dds_take would; a
+    // State's are also kept as they came, for run.mcap.
+    const dds_return_t n = dds_takecdr(reader_, serdata, kBatch, infos, DDS_ANY_STATE);
     if (n <= 0) break;
     for (dds_return_t i = 0; i < n; ++i) {
       if (!infos[i].valid_data) continue;
-      Msg m;
-      if constexpr (kKeepCdr) {
-        typename Traits<Msg>::C c{};
-        if (!ddsi_serdata_to_sample(serdata[i], &c, nullptr, nullptr)) {
-          dds_sample_free(&c, Traits<Msg>::desc(), DDS_FREE_CONTENTS);
-          continue;  // cannot happen: Cyclone checked the bytes when they arrived
-        }
-        Traits<Msg>::from(c, m);
-        dds_sample_free(&c, Traits<Msg>::desc(), DDS_FREE_CONTENTS);
+      if (!ddsi_serdata_to_sample(serdata[i], &c, nullptr, nullptr))
+        continue;  // cannot happen: Cyclone checked the bytes when they arrived
+      if (taken == out.size()) out.emplace_back();
+      Msg& m = out[taken];  // overwritten whole, its storage kept
+      Traits<Msg>::from(c, m);
+      if constexpr (std::is_same_v<Msg, StateMsg>) {
         auto bytes = std::make_shared<std::string>(ddsi_serdata_size(serdata[i]), '\0');
         ddsi_serdata_to_ser(serdata[i], 0, bytes->size(), bytes->data());
         m.cdr = std::move(bytes);
-      } else {
-        Traits<Msg>::from(*static_cast<const typename Traits<Msg>::C*>(samples[i]), m);
       }
       const dds_instance_handle_t publication = infos[i].publication_handle;
       const Sender& sender = publications_->sender(reader_, publication, domain_.impl());
@@ -983,19 +1059,22 @@ std::vector<Msg> Reader<Msg>::take(std::vector<Sender>* senders) {
           why = "a second writer of " + id + " on " + Traits<Msg>::topic + " (writer " + sender.writer_guid + ")";
         if (why) {
           domain_.reject(sender, Traits<Msg>::topic, *why);
-          continue;
+          continue;  // out[taken] is overwritten by the next one
         }
       }
-      out.push_back(std::move(m));
+      ++taken;
       if (senders) senders->push_back(sender);
     }
-    if constexpr (kKeepCdr) {
-      for (dds_return_t i = 0; i < n; ++i) ddsi_serdata_unref(serdata[i]);
-    } else {
-      dds_return_loan(reader_, samples, n);
-    }
+    for (dds_return_t i = 0; i < n; ++i) ddsi_serdata_unref(serdata[i]);
     if (n < kBatch) break;
   }
+  return taken;
+}
+
+template <class Msg>
+std::vector<Msg> Reader<Msg>::take(std::vector<Sender>* senders) {
+  std::vector<Msg> out;
+  out.resize(take_into(out, senders));
   return out;
 }
 

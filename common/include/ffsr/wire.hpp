@@ -273,8 +273,10 @@ class Writer {
   std::vector<std::string> matched_reader_ids() const;
 
  private:
+  struct Kept;  // the arrays a write's C sample points into, reused (wire.cpp)
   Domain& domain_;
   int32_t writer_ = 0;
+  std::unique_ptr<Kept> kept_;
 };
 
 /// A reader of one message type. The listener (if set) runs on a middleware thread
@@ -291,16 +293,22 @@ class Reader {
   /// Everything received so far from pinned senders (Domain), oldest first, removed from the
   /// reader; with `senders`, who sent each.
   std::vector<Msg> take(std::vector<Sender>* senders = nullptr);
+  /// The same into out[0..n), returning n: out's messages are overwritten whole, keeping their
+  /// strings' and vectors' storage, and out never shrinks, so a caller that keeps `out` from
+  /// call to call takes without allocating once warm (but for a State's `cdr`).
+  size_t take_into(std::vector<Msg>& out, std::vector<Sender>* senders = nullptr);
   /// Participant ids of the writers this reader has matched.
   std::vector<std::string> matched_writer_ids() const;
 
  private:
   struct Publications;  // the matched publications' senders, and which one each id uses here
+  struct Sample;        // the C sample every sample is read into, reused (wire.cpp)
   void install_listener();
   Domain& domain_;
   int32_t reader_ = 0;
   std::function<void()> callback_;
   std::unique_ptr<Publications> publications_;
+  std::unique_ptr<Sample> sample_;
 };
 
 /// Topic names (docs/interface.md).
