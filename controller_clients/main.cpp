@@ -108,17 +108,7 @@ class ControllerClient {
     // The command is kept from step to step (its strings and vectors keep their storage); the
     // law's output moves into it.
     wire::CommandMsg& cmd = cmd_;
-    cmd.header.run_id = run_id_;
-    cmd.header.epoch = 0;
-    cmd.header.step = state.header.step;
-    cmd.header.t_ns = state.header.t_ns;
-    cmd.header.writer_id = spec_.id;
-    cmd.channels.resize(out.channels.size());
-    for (size_t i = 0; i < out.channels.size(); ++i) {
-      cmd.channels[i].channel = out.channels[i].first;
-      cmd.channels[i].values = out.channels[i].second;
-    }
-    cmd.diagnostics = out.diagnostics;
+    fill_command(cmd, run_id_, spec_.id, state.header.step, state.header.t_ns, out);
     if (state.header.step == inject_step_ && !cmd.channels.empty()) {
       if (inject_kind_ == "nan") cmd.channels[0].values[0] = std::numeric_limits<double>::quiet_NaN();
       if (inject_kind_ == "size") cmd.channels[0].values.push_back(0.0);

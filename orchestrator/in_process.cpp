@@ -164,17 +164,7 @@ int run_in_process(const Scenario& scenario, const std::string& scenario_path, c
       o.recycle();  // empty, as a fresh output; the law may reuse last step's storage
       p.law->compute(in, o);
       wire::CommandMsg& cmd = p.cmd;
-      cmd.header.run_id = run_id;
-      cmd.header.epoch = 0;
-      cmd.header.step = k;
-      cmd.header.t_ns = state.header.t_ns;
-      cmd.header.writer_id = p.id;
-      cmd.channels.resize(o.channels.size());
-      for (size_t i = 0; i < o.channels.size(); ++i) {
-        cmd.channels[i].channel = o.channels[i].first;
-        cmd.channels[i].values = o.channels[i].second;
-      }
-      cmd.diagnostics = o.diagnostics;
+      fill_command(cmd, run_id, p.id, k, state.header.t_ns, o);
       if (auto why = check_command_content(cmd, scenario.robot))
         throw std::runtime_error("controller " + p.id + " at step " + std::to_string(k) + ": command " + *why);
       recorder.command(cmd, p.role, t);

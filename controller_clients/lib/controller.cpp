@@ -4,6 +4,8 @@
 #include <cmath>
 #include <functional>
 
+#include "ffsr/wire.hpp"
+
 namespace ffsr {
 
 void ControllerOutput::set(const std::string& channel, std::vector<double> values) {
@@ -55,6 +57,21 @@ void ControllerOutput::recycle() {
   spare_channels_.swap(channels);
   spare_diagnostics_.clear();
   spare_diagnostics_.swap(diagnostics);
+}
+
+void fill_command(wire::CommandMsg& cmd, const std::string& run_id, const std::string& writer_id, int64_t step, int64_t t_ns,
+                  const ControllerOutput& out) {
+  cmd.header.run_id = run_id;
+  cmd.header.epoch = 0;
+  cmd.header.step = step;
+  cmd.header.t_ns = t_ns;
+  cmd.header.writer_id = writer_id;
+  cmd.channels.resize(out.channels.size());
+  for (size_t i = 0; i < out.channels.size(); ++i) {
+    cmd.channels[i].channel = out.channels[i].first;
+    cmd.channels[i].values = out.channels[i].second;
+  }
+  cmd.diagnostics = out.diagnostics;
 }
 
 int clip_to_limits(double* values, const std::vector<double>& limits) {

@@ -20,6 +20,7 @@
 
 #include "ffsr/controller.hpp"
 #include "ffsr/robot_model.hpp"
+#include "ffsr/wire.hpp"
 #include "alloc_counter.hpp"
 #include "plant_model.hpp"
 
@@ -578,14 +579,28 @@ TEST(SlidingMode, ControllerStepDoesNotAllocateAfterWarmUp) {
     auto law = make_controller(s, s.controllers[0]);
     const PlantSnapshot snap = plant.snapshot();
     ControllerOutput out;
+    wire::CommandMsg cmd;  // kept from step to step, as the client and the in-process loop keep theirs
+    const std::string run_id = "a run id longer than any short-string buffer", id = "a controller id as long as that";
     for (int k = 0; k < 20; ++k) {
       out.recycle();
       g_allocations = 0;
       g_counting = true;
       law->compute(ControllerInput{k, k * s.dt_s, "p", &snap}, out);
+      fill_command(cmd, run_id, id, k, k * 1000, out);
       g_counting = false;
       if (k >= 2) EXPECT_EQ(g_allocations.load(), 0) << type << " step " << k;
     }
+    EXPECT_EQ(cmd.header.run_id, run_id);
+    EXPECT_EQ(cmd.header.writer_id, id);
+    EXPECT_EQ(cmd.header.epoch, 0u);
+    EXPECT_EQ(cmd.header.step, 19);
+    EXPECT_EQ(cmd.header.t_ns, 19000);
+    ASSERT_EQ(cmd.channels.size(), out.channels.size()) << type;
+    for (size_t i = 0; i < out.channels.size(); ++i) {
+      EXPECT_EQ(cmd.channels[i].channel, out.channels[i].first) << type;
+      EXPECT_EQ(cmd.channels[i].values, out.channels[i].second) << type;
+    }
+    EXPECT_EQ(cmd.diagnostics, out.diagnostics) << type;
     // A recycled output holds exactly what a fresh one would.
     auto a = make_controller(s, s.controllers[0]), b = make_controller(s, s.controllers[0]);
     ControllerOutput reused;

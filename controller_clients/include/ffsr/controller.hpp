@@ -3,6 +3,7 @@
 // state it is given plus its own internal state). The generic client process wraps one.
 #pragma once
 
+#include <cstdint>
 #include <map>
 #include <memory>
 #include <string>
@@ -13,6 +14,10 @@
 #include "ffsr/scenario.hpp"
 
 namespace ffsr {
+
+namespace wire {
+struct CommandMsg;
+}
 
 /// What a controller sees at step k: the published state and nothing else.
 struct ControllerInput {
@@ -47,6 +52,13 @@ struct ControllerOutput {
   std::vector<std::pair<std::string, std::vector<double>>> spare_channels_;
   std::vector<std::pair<std::string, double>> spare_diagnostics_;
 };
+
+/// Writes `out` into `cmd` as the Command of controller `writer_id` for step `step` (at `t_ns`)
+/// of run `run_id`, epoch 0: its channels and diagnostics, not compute_ns. A caller that keeps
+/// one command from step to step allocates nothing here once the command has had the law's
+/// channels and names (its strings and vectors keep their storage).
+void fill_command(wire::CommandMsg& cmd, const std::string& run_id, const std::string& writer_id, int64_t step, int64_t t_ns,
+                  const ControllerOutput& out);
 
 class Controller {
  public:
