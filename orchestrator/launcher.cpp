@@ -225,27 +225,16 @@ int cmd_validate(const std::string& path) {
 // stays the run's.
 void plot_overview(const std::string& out, bool quiet) {
   const std::string exe = self_dir() + "/ffsr-overview", log = out + "/logs/overview.log";
-  if (access(exe.c_str(), X_OK) != 0 || access("/usr/bin/python3", X_OK) != 0) {
-    std::cerr << "ffsr: no overview.png: " << (access(exe.c_str(), X_OK) != 0 ? exe : std::string("/usr/bin/python3"))
-              << " is missing (bash scripts/setup.sh installs python3-matplotlib; --no-plot skips this)\n";
+  const HelperRun r = run_helper(exe, {out}, log, 120);
+  if (!r.missing.empty()) {
+    std::cerr << "ffsr: no overview.png: " << r.missing << "\n";
     return;
   }
-  int status = 0;
-  const pid_t pid = spawn(exe, {out}, log, Placement{});
-  const double until = wall_seconds() + 120;
-  while (waitpid(pid, &status, WNOHANG) == 0) {
-    if (wall_seconds() > until) {
-      kill(pid, SIGKILL);
-      waitpid(pid, &status, 0);
-      break;
-    }
-    std::this_thread::sleep_for(std::chrono::milliseconds(50));
-  }
-  if (WIFEXITED(status) && WEXITSTATUS(status) == 0) {
+  if (r.ok()) {
     if (!quiet) std::cout << "  overview " << out << "/overview.png\n";
     return;
   }
-  std::string why = describe_exit(status);
+  std::string why = describe_exit(r.status);
   std::ifstream in(log);
   for (std::string line; std::getline(in, line);)
     if (!line.empty()) why = line;  // the last line says what went wrong
@@ -520,16 +509,7 @@ int cmd_run(const RunOptions& o) {
     }
   }
   if (bridge_pid > 0) {  // it leaves by itself at the run's end; a little grace, then SIGTERM
-    int status = 0;
-    const double until = wall_seconds() + 5;
-    while (waitpid(bridge_pid, &status, WNOHANG) == 0) {
-      if (wall_seconds() > until) {
-        kill(bridge_pid, SIGTERM);
-        waitpid(bridge_pid, &status, 0);
-        break;
-      }
-      std::this_thread::sleep_for(std::chrono::milliseconds(20));
-    }
+    wait_for(bridge_pid, 5, nullptr, SIGTERM, 20);
   }
   int code = WIFEXITED(children[0].status) ? WEXITSTATUS(children[0].status) : 1;
   code = print_summary(out, code, how);

@@ -9,10 +9,14 @@
 #include <unistd.h>
 
 #include <cerrno>
+#include <chrono>
 #include <cstdio>
 #include <cstring>
 #include <ctime>
 #include <stdexcept>
+#include <thread>
+
+#include "ffsr/cli.hpp"
 
 namespace ffsr {
 
@@ -96,6 +100,38 @@ std::string describe_exit(int status) {
     return "killed by signal " + std::to_string(WTERMSIG(status)) + (name ? std::string(" (SIG") + name + ")" : "");
   }
   return "unknown";
+}
+
+bool wait_for(pid_t pid, double timeout_s, int* status, int on_timeout, int poll_ms, const std::function<bool()>& give_up) {
+  int st = 0;
+  bool ended = true;
+  const double until = wall_seconds() + timeout_s;
+  while (waitpid(pid, &st, WNOHANG) == 0) {
+    if (wall_seconds() > until || (give_up && give_up())) {
+      kill(pid, on_timeout);
+      waitpid(pid, &st, 0);
+      ended = false;
+      break;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(poll_ms));
+  }
+  if (status) *status = st;
+  return ended;
+}
+
+bool HelperRun::ok() const { return missing.empty() && WIFEXITED(status) && WEXITSTATUS(status) == 0; }
+
+HelperRun run_helper(const std::string& exe, const std::vector<std::string>& args, const std::string& log_path,
+                     double timeout_s, const std::function<bool()>& give_up) {
+  HelperRun r;
+  if (access(exe.c_str(), X_OK) != 0 || access("/usr/bin/python3", X_OK) != 0) {
+    r.missing = (access(exe.c_str(), X_OK) != 0 ? exe : std::string("/usr/bin/python3")) +
+                " is missing (bash scripts/setup.sh installs python3-matplotlib; --no-plot skips this)";
+    return r;
+  }
+  const pid_t pid = spawn(exe, args, log_path, Placement{});
+  wait_for(pid, timeout_s, &r.status, SIGKILL, 50, give_up);
+  return r;
 }
 
 

@@ -2,8 +2,10 @@
 // ended. Shared by `ffsr run` (a run's processes) and `ffsr sweep` (one `ffsr run` per variant).
 #pragma once
 
+#include <signal.h>
 #include <sys/types.h>
 
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -41,5 +43,26 @@ void reap(std::vector<Child>& children);
 
 /// "exit status 1", "killed by signal 9 (SIGKILL)", for a waitpid status.
 std::string describe_exit(int status);
+
+/// Waits for child `pid` to end, looking every `poll_ms`; once `timeout_s` has passed, or as
+/// soon as `give_up` (if given) says so, sends it `on_timeout` and waits for it without limit.
+/// Its waitpid status goes to `*status` (if not null; 0 if it could not be waited for). True if
+/// it ended by itself, false if it was sent `on_timeout`.
+bool wait_for(pid_t pid, double timeout_s, int* status, int on_timeout = SIGKILL, int poll_ms = 50,
+              const std::function<bool()>& give_up = nullptr);
+
+/// How a helper program run by run_helper ended.
+struct HelperRun {
+  /// "PATH is missing (...)" when the helper or /usr/bin/python3 is not there; then nothing ran.
+  std::string missing;
+  int status = 0;  // its waitpid status
+  bool ok() const;  // it ran and exited with status 0
+};
+
+/// Runs `exe args...` (a Python helper beside this program, such as ffsr-overview, that draws
+/// pictures; `--no-plot` skips it) with its output to `log_path`, killing it (SIGKILL) after
+/// `timeout_s` or as soon as `give_up` (if given) says so.
+HelperRun run_helper(const std::string& exe, const std::vector<std::string>& args, const std::string& log_path,
+                     double timeout_s, const std::function<bool()>& give_up = nullptr);
 
 }  // namespace ffsr

@@ -390,23 +390,12 @@ Session run_slurm(const SweepPlan& plan, const SweepFolder& f, const std::vector
 
 void plot_sweep(const std::string& dir, bool quiet) {
   const std::string exe = self_dir() + "/ffsr-sweep-plots", log = dir + "/logs/plots.log";
-  if (access(exe.c_str(), X_OK) != 0 || access("/usr/bin/python3", X_OK) != 0) {
-    std::cerr << "ffsr sweep: no plots: " << (access(exe.c_str(), X_OK) != 0 ? exe : std::string("/usr/bin/python3"))
-              << " is missing (bash scripts/setup.sh installs python3-matplotlib; --no-plot skips this)\n";
+  const HelperRun r = run_helper(exe, {dir}, log, 600, [] { return g_stop_signal != 0; });
+  if (!r.missing.empty()) {
+    std::cerr << "ffsr sweep: no plots: " << r.missing << "\n";
     return;
   }
-  const pid_t pid = spawn(exe, {dir}, log, Placement{});
-  int status = 0;
-  const double until = wall_seconds() + 600;
-  while (waitpid(pid, &status, WNOHANG) == 0) {
-    if (wall_seconds() > until || g_stop_signal) {
-      kill(pid, SIGKILL);
-      waitpid(pid, &status, 0);
-      break;
-    }
-    std::this_thread::sleep_for(std::chrono::milliseconds(50));
-  }
-  if (WIFEXITED(status) && WEXITSTATUS(status) == 0) {
+  if (r.ok()) {
     if (!quiet) std::cout << "  plots " << dir << "/plots/\n";
   } else {
     std::cerr << "ffsr sweep: no plots (" << last_line(log) << "; " << log << ")\n";
