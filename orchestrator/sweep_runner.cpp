@@ -304,7 +304,9 @@ Session run_local(const SweepPlan& plan, const SweepFolder& f, const std::vector
   return s;
 }
 
-/// "0-3,7,9-12": Slurm's list of array indices.
+/// Slurm's --array indices for `n` tasks: "0-(n-1)", or "0" for one task. The tasks are always
+/// numbered from 0 in slurm/tasks.txt (a resumed sweep writes only the variants still to run,
+/// renumbered), so the list has no gaps.
 std::string array_ranges(int64_t n) { return n == 1 ? "0" : "0-" + std::to_string(n - 1); }
 
 /// Runs the variants in `todo` as one `sbatch --array` job whose task t runs line t of
