@@ -380,11 +380,21 @@ std::unique_ptr<wire::StateMsg> Recorder::take_state() {
   return s;
 }
 
-std::unique_ptr<Recorder::CommandCopy> Recorder::take_command() {
-  std::lock_guard<std::mutex> lock(pool_mu_);
-  if (free_commands_.empty()) return std::make_unique<CommandCopy>();
-  auto c = std::move(free_commands_.back());
-  free_commands_.pop_back();
+std::unique_ptr<Recorder::CommandCopy> Recorder::take_command(const wire::CommandMsg& command, const std::string& role,
+                                                              double t_s) {
+  std::unique_ptr<CommandCopy> c;
+  {
+    std::lock_guard<std::mutex> lock(pool_mu_);
+    if (free_commands_.empty()) {
+      c = std::make_unique<CommandCopy>();
+    } else {
+      c = std::move(free_commands_.back());
+      free_commands_.pop_back();
+    }
+  }
+  c->command.header = command.header;
+  c->role = role;
+  c->t_s = t_s;
   return c;
 }
 
@@ -415,11 +425,8 @@ void Recorder::state(const wire::StateMsg& state) {
 // Each job copies only what it writes: the channels for commands.csv, the diagnostics for
 // diagnostics_<id>.csv (a whole CommandMsg twice was the loop's largest copy).
 void Recorder::command(const wire::CommandMsg& command, const std::string& role, double t_s) {
-  auto copy = take_command();
-  copy->command.header = command.header;
+  auto copy = take_command(command, role, t_s);
   copy->command.channels = command.channels;
-  copy->role = role;
-  copy->t_s = t_s;
   CommandCopy* c = copy.release();
   post([this, c] {
     write_command(c->command, c->role, c->t_s);
@@ -429,11 +436,8 @@ void Recorder::command(const wire::CommandMsg& command, const std::string& role,
 
 void Recorder::diagnostics(const wire::CommandMsg& command, const std::string& role, double t_s) {
   if (command.diagnostics.empty()) return;
-  auto copy = take_command();
-  copy->command.header = command.header;
+  auto copy = take_command(command, role, t_s);
   copy->command.diagnostics = command.diagnostics;
-  copy->role = role;
-  copy->t_s = t_s;
   CommandCopy* c = copy.release();
   post([this, c] {
     write_diagnostics(c->command, c->role, c->t_s);

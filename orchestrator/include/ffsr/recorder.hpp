@@ -191,7 +191,8 @@ class Recorder {
   std::vector<std::unique_ptr<wire::StateMsg>> free_states_;
   std::vector<std::unique_ptr<CommandCopy>> free_commands_;
   std::unique_ptr<wire::StateMsg> take_state();
-  std::unique_ptr<CommandCopy> take_command();
+  /// A pooled copy with `command`'s header and the role and time (the caller copies the rest).
+  std::unique_ptr<CommandCopy> take_command(const wire::CommandMsg& command, const std::string& role, double t_s);
   void give_back(wire::StateMsg* s);
   void give_back(CommandCopy* c);
   std::string row_;  // worker thread: the row being formatted
