@@ -170,9 +170,6 @@ class ControllerClient {
   wire::Domain domain_;
   wire::Writer<wire::CommandMsg> command_writer_;
   wire::Writer<wire::AnnouncementMsg> announce_writer_;
-  std::vector<wire::StateMsg> states_in_;  // what state_reader_ takes into, kept (declared before it)
-  wire::Reader<wire::StateMsg> state_reader_;
-  wire::Reader<wire::RunStatusMsg> status_reader_;
   std::mutex mu_;
   StepTrace trace_{"controller_" + spec_.id};  // FFSR_TRACE=DIR
   int64_t last_step_ = -1;
@@ -182,6 +179,12 @@ class ControllerClient {
   bool announced_ = false, ready_ = false;
   std::string inject_kind_;
   long inject_step_ = -1;
+
+  // The readers last, so that they are destroyed first: their listeners run on middleware
+  // threads and use the members above, and a reader's destruction waits for its listener.
+  std::vector<wire::StateMsg> states_in_;  // what state_reader_ takes into, kept from sample to sample
+  wire::Reader<wire::StateMsg> state_reader_;
+  wire::Reader<wire::RunStatusMsg> status_reader_;
 };
 
 }  // namespace

@@ -49,7 +49,6 @@ int run_in_process(const Scenario& scenario, const std::string& scenario_path, c
   std::map<std::string, std::vector<StepSpan>> assignment_log;
 
   const double started = wall_seconds();
-  timespec cpu0; clock_gettime(CLOCK_THREAD_CPUTIME_ID, &cpu0);
   std::string phase = scenario.phases.front().name, end_reason = "completed", end_detail;
   wire::Assignment assignment = assignment_for(phase, 0);
   std::map<std::string, std::vector<double>> torques;
@@ -217,7 +216,6 @@ int run_in_process(const Scenario& scenario, const std::string& scenario_path, c
       std::cout << "step " << k + 1 << "  t " << step_time_s(k + 1, scenario.dt_s) << " s  phase " << phase << "\r" << std::flush;
   }
   const double wall = wall_seconds() - started;
-  { timespec c1; clock_gettime(CLOCK_THREAD_CPUTIME_ID, &c1); if (getenv("FFSR_LOOPCPU")) fprintf(stderr, "LOOPCPU %.1f us/step wall %.1f\n", ((c1.tv_sec-cpu0.tv_sec)*1e9+(c1.tv_nsec-cpu0.tv_nsec))/1e3/k, wall*1e6/k); }
   recorder.event({{"kind", "end"}, {"step", k}, {"t_s", step_time_s(k, scenario.dt_s)}, {"end_reason", end_reason},
                   {"detail", end_detail}});
   RunSummary run{run_id, scenario.name, scenario_path, end_reason, end_detail};

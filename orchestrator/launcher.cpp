@@ -495,7 +495,15 @@ int cmd_run(const RunOptions& o) {
       std::cerr << "ffsr: the orchestrator (pid " << children[0].pid << ") " << (killed ? "died" : "ended") << " (" << how
                 << ") without a summary; stopping the other processes\n";
   } else {
+    std::vector<bool> was_running;
+    for (const auto& c : children) was_running.push_back(c.running);
     signal_all(children, 0, 3.0);  // they leave by themselves on the stop grant
+    // One that died by a signal meanwhile crashed on its own way out: the results are whole
+    // (the orchestrator wrote them), but the crash is a bug to name.
+    for (size_t i = 1; i < children.size(); ++i)
+      if (const Child& c = children[i]; was_running[i] && !c.running && WIFSIGNALED(c.status))
+        std::cerr << "ffsr: process " << c.name << " (pid " << c.pid << ") died at the end of the run (" << describe_exit(c.status)
+                  << "); the results are complete, its log is " << out << "/logs/" << c.name << ".log\n";
   }
   signal_all(children, SIGTERM, 2.0);  // at once if no stop grant came
   signal_all(children, SIGKILL, 1.0);

@@ -120,17 +120,6 @@ class OrchestratorNode {
   wire::Writer<wire::EventMsg> event_writer_;
   wire::Writer<wire::RunStatusMsg> status_writer_;
   wire::Writer<wire::ControlReplyMsg> reply_writer_;
-  // What the readers take into, kept from sample to sample (before the readers: their listeners use them).
-  std::vector<wire::StateMsg> states_in_;
-  std::vector<wire::CommandMsg> commands_in_;
-  wire::Reader<wire::StateMsg> state_reader_;
-  wire::Reader<wire::CommandMsg> command_reader_;
-  wire::Reader<wire::AnnouncementMsg> announce_reader_;
-  wire::Reader<wire::ControlRequestMsg> control_reader_;
-  wire::Reader<wire::EventMsg> event_reader_;  // the plant's reports (plant_waiting)
-  // Only this orchestrator writes grants and run status: whatever these readers get is forged.
-  wire::Reader<wire::GrantMsg> grant_watch_;
-  wire::Reader<wire::RunStatusMsg> status_watch_;
   std::vector<wire::Pin> roster_sent_;
   std::string control_token_;  // in out_dir/control_token, mode 0600: `ffsr ctl` sends it  // the pins the last grant with a roster carried
 
@@ -179,6 +168,19 @@ class OrchestratorNode {
   nlohmann::json faults_ = nlohmann::json::array();
   std::string end_reason_, end_detail_;
   double last_status_s_ = 0;
+
+  // The readers last, so that they are destroyed first: their listeners run on middleware
+  // threads and use the members above, and a reader's destruction waits for its listener.
+  std::vector<wire::StateMsg> states_in_;  // what the readers take into, kept from sample to sample
+  std::vector<wire::CommandMsg> commands_in_;
+  wire::Reader<wire::StateMsg> state_reader_;
+  wire::Reader<wire::CommandMsg> command_reader_;
+  wire::Reader<wire::AnnouncementMsg> announce_reader_;
+  wire::Reader<wire::ControlRequestMsg> control_reader_;
+  wire::Reader<wire::EventMsg> event_reader_;  // the plant's reports (plant_waiting)
+  // Only this orchestrator writes grants and run status: whatever these readers get is forged.
+  wire::Reader<wire::GrantMsg> grant_watch_;
+  wire::Reader<wire::RunStatusMsg> status_watch_;
 };
 
 }  // namespace ffsr

@@ -60,12 +60,6 @@ class PlantNode {
   wire::Writer<wire::StateMsg> state_writer_;
   wire::Writer<wire::AnnouncementMsg> announce_writer_;
   wire::Writer<wire::EventMsg> event_writer_;
-  // What the readers take into, kept from sample to sample (before the readers: their listeners use them).
-  std::vector<wire::GrantMsg> grants_in_;
-  std::vector<wire::CommandMsg> commands_in_;
-  wire::Reader<wire::GrantMsg> grant_reader_;
-  wire::Reader<wire::CommandMsg> command_reader_;
-  wire::Reader<wire::RunStatusMsg> status_reader_;  // the orchestrator is alive (also while paused)
 
   int64_t step_ = -1;  // -1: not started
   std::optional<wire::GrantMsg> grant_;
@@ -95,6 +89,13 @@ class PlantNode {
   long rejected_ = 0;
   std::optional<wire::AnnouncementMsg> last_announcement_;
 
+  // The readers last, so that they are destroyed first: their listeners run on middleware
+  // threads and use the members above, and a reader's destruction waits for its listener.
+  std::vector<wire::GrantMsg> grants_in_;  // what the readers take into, kept from sample to sample
+  std::vector<wire::CommandMsg> commands_in_;
+  wire::Reader<wire::GrantMsg> grant_reader_;
+  wire::Reader<wire::CommandMsg> command_reader_;
+  wire::Reader<wire::RunStatusMsg> status_reader_;  // the orchestrator is alive (also while paused)
 };
 
 }  // namespace ffsr

@@ -968,6 +968,7 @@ std::vector<std::string> Writer<Msg>::matched_reader_ids() const {
 // sequences' buffers when they are big enough, so a warm reader allocates nothing for it.
 template <class Msg>
 struct Reader<Msg>::Sample {
+  std::mutex mu;  // take() from several threads at once, as Cyclone's own take allows
   typename Traits<Msg>::C c{};
   ~Sample() { dds_sample_free(&c, Traits<Msg>::desc(), DDS_FREE_CONTENTS); }
 };
@@ -1030,6 +1031,7 @@ template <class Msg>
 size_t Reader<Msg>::take_into(std::vector<Msg>& out, std::vector<Sender>* senders) {
   constexpr int kBatch = 64;
   size_t taken = 0;
+  std::lock_guard<std::mutex> lock(sample_->mu);
   typename Traits<Msg>::C& c = sample_->c;
   for (;;) {
     ddsi_serdata* serdata[kBatch] = {nullptr};

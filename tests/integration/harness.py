@@ -95,6 +95,8 @@ def run(scenario_path, out, *extra, tag="run", timeout=180):
     """Runs a scenario to the end with the launcher; returns (exit code, summary or None, output)."""
     p, rid = start_run(scenario_path, out, *extra, tag=tag)
     stdout, stderr = p.communicate(timeout=timeout)
+    if "died at the end of the run" in stderr:  # every test's runs: no process crashes on its way out
+        check(False, "no process of %s died at the end of the run" % os.path.basename(scenario_path), stderr)
     return p.returncode, read_summary(out), stdout + stderr
 
 
