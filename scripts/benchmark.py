@@ -517,7 +517,7 @@ controller's core.
     targets = [
         ratio_row("(a)/(a0): plant alone vs the bare integration", 1.15, [x / y for x, y in zip(us_a, bare)]),
         ratio_row("(i)/(a): in one process vs the plant alone", 1.15, [1e6 / x / y for x, y in zip(inproc, us_a)],
-                  bound=[(y + l) / y for y, l in zip(us_a, laws_rep)]),
+                  bound=[(y + w["law_us"]) / y for y, w in zip(us_a, bare_writes)]),
         ratio_row("(m')/(a): separate processes, `--pin-cpus`, vs the plant alone", 1.6, [1e6 / x / y for x, y in zip(pinned, us_a)],
                   bound=[(k["period_us"] + l) / k["work_us"] for k, l in zip(skel_physics, laws_rep)]),
         ratio_row("(m)/(a): separate processes, default placement, vs the plant alone", 2.0, [1e6 / x / y for x, y in zip(multi, us_a)],
@@ -588,8 +588,8 @@ of the repetitions' ratios. {met_count} of {len(targets)} met.
 The bound is the best value the protocol alone allows on this machine, measured in the same
 repetition by the skeleton lockstep (s) (`ffsr-wire-bench --skeleton`: the same processes, topics,
 QoS and samples, each process answering at once; no control law, no checks, no recording):
-- (i)/(a): the plant alone plus the control law, over the plant alone: a step in one process does
-  both, one after the other.
+- (i)/(a): the plant alone plus the control law (timed alone and warm by `ffsr-wire-bench`), over
+  the plant alone: a step in one process does both, one after the other.
 - (m')/(a) and (m)/(a): the skeleton's step with the scenario's physics, plus the control law, over
   the same physics alone in the skeleton's process; placed as the run is.
 - the CPU rows: the skeleton's orchestrator and controller, which only take the samples and answer.

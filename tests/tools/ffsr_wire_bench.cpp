@@ -284,7 +284,15 @@ int main(int argc, char** argv) {
     us_per_call(n / 10, [&] { states.write(state); });  // warm-up
     const double s = us_per_call(n, [&] { states.write(state); });
     const double c = us_per_call(n, [&] { commands.write(command); });
-    std::printf("{\"state_write_us\": %.3f, \"command_write_us\": %.3f, \"command_diagnostics\": %zu}\n", s, c,
+    // The first controller's law alone, warm, on State{0} at successive steps: what a step in one
+    // process cannot do without (scripts/benchmark.py's bound of (i)/(a)).
+    int64_t k = 0;
+    const double law_us = us_per_call(n / 10, [&] {
+      ++k;
+      out.recycle();
+      law->compute(ffsr::ControllerInput{k, ffsr::step_time_s(k, scenario.dt_s), state.phase, &state.plant}, out);
+    });
+    std::printf("{\"state_write_us\": %.3f, \"command_write_us\": %.3f, \"law_us\": %.3f, \"command_diagnostics\": %zu}\n", s, c, law_us,
                 command.diagnostics.size());
     return 0;
   } catch (const std::exception& e) {
