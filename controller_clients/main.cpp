@@ -98,7 +98,7 @@ class ControllerClient {
   }
 
   void answer(const wire::StateMsg& state) {
-    trace_.mark(state.header.step, "compute_begin");
+    trace_.mark(state.header.step, "compute_begin", true);
     const auto t0 = std::chrono::steady_clock::now();
     in_.step = state.header.step;
     in_.time_s = static_cast<double>(state.header.t_ns) * 1e-9;
@@ -116,7 +116,7 @@ class ControllerClient {
       if (inject_kind_ == "size") cmd.channels[0].values.push_back(0.0);
     }
     cmd.compute_ns = std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now() - t0).count();
-    trace_.mark(state.header.step, "compute_end");
+    trace_.mark(state.header.step, "compute_end", true);
     command_writer_.write(cmd);
     trace_.mark(state.header.step, "write_end");
   }

@@ -108,6 +108,26 @@ def step_trace(trace_dir):
     return {k: (statistics.median(v), statistics.mean(v)) for k, v in offsets.items() if len(v) >= n // 2}
 
 
+def law_cpu_us(trace_dir, who):
+    """Median CPU time [us] of `who`'s control law per step: its thread's CPU clock at
+    compute_begin and compute_end (preemption in between is not counted, as it is in the marks'
+    wall-clock span)."""
+    path = os.path.join(trace_dir, who + ".csv")
+    if not os.path.exists(path):
+        return float("nan")
+    begin, spans = {}, []
+    with open(path) as fh:
+        for r in csv.DictReader(fh):
+            cpu = int(r.get("thread_cpu_ns") or -1)
+            if cpu < 0:
+                continue
+            if r["mark"] == "compute_begin":
+                begin[r["step"]] = cpu
+            elif r["mark"] == "compute_end" and r["step"] in begin:
+                spans.append((cpu - begin.pop(r["step"])) / 1e3)
+    return statistics.median(spans[5:]) if len(spans) > 10 else float("nan")
+
+
 def cpu_per_step(trace_dir):
     """CPU time [us] per step of each process (user + system, all its threads), from the
     samples FFSR_TRACE takes every 256 marks: first to last sample, over the steps between."""
@@ -273,6 +293,7 @@ def main():
     arms = {n: arm_variant(n, os.path.join(work, "arm%d.json" % n)) for n in arm_links}
     traces = {"": [], "--pin-cpus": []}
     cpu_use = {"": [], "--pin-cpus": []}
+    law_cpu = {"": [], "--pin-cpus": []}  # per run: each controller's law, CPU time per step
     for rep in range(a.reps):
         for flag, rates in (("", multi), ("--pin-cpus", pinned)):
             out = os.path.join(work, "run%d%s" % (rep, flag.replace("--", "_").replace("-", "_")))
@@ -286,6 +307,8 @@ def main():
                 sys.exit("benchmark run did not complete:\n" + r.stdout)
             traces[flag].append(step_trace(trace))
             cpu_use[flag].append(cpu_per_step(trace))
+            law_cpu[flag].append({f[:-len(".csv")]: law_cpu_us(trace, f[:-len(".csv")]) for f in os.listdir(trace)
+                                  if f.startswith("controller_") and f.endswith(".csv") and not f.endswith(".cpu.csv")})
             rates.append(s["steps"] / s["wall_time_s"])
             if flag and s["state_log_sha256"] != sha_default:
                 sys.exit("the --pin-cpus run's state log differs from the default run's")
@@ -529,9 +552,10 @@ controller's core.
     ]
     for c in controllers:
         w = "controller_" + c
-        extra = [cu.get(w, float("nan")) - (t[(w, "compute_end")][0] - t[(w, "compute_begin")][0])
-                 for cu, t in zip(cpu_use[""], traces[""]) if (w, "compute_end") in t and (w, "compute_begin") in t]
-        targets.append(ratio_row(f"controller {c}: CPU per step beyond its control law, default placement [us]", 15, extra, fmt="%.0f",
+        # Its process's CPU per step less its law's (the law's thread CPU clock, so that time
+        # it spent preempted counts in neither).
+        extra = [cu.get(w, float("nan")) - lc.get(w, float("nan")) for cu, lc in zip(cpu_use[""], law_cpu[""])]
+        targets.append(ratio_row(f"controller {c}: CPU per step beyond its control law's CPU, default placement [us]", 15, extra, fmt="%.0f",
                                  bound=[k["cpu"].get(c, float("nan")) for k in skel_default]))
     if mission_multi:
         targets.append(ratio_row("mission `configs/ch5_mission.json`: real-time factor, separate processes", 4, mission_multi, False, "%.1f",
