@@ -103,16 +103,18 @@ class RunObserver {
   RunInfo run_;
   double idle_s_;
   wire::Domain domain_;
-  wire::Reader<wire::StateMsg> states_;
-  wire::Reader<wire::CommandMsg> commands_;
-  wire::Reader<wire::EventMsg> events_;
-  wire::Reader<wire::RunStatusMsg> status_;
   std::mutex mu_;
   std::condition_variable cv_;
   bool pending_ = false;
   double last_heard_s_ = 0, ended_at_s_ = 0;
   bool orchestrator_seen_ = false;
   std::string end_why_;
+  // The readers last, so that they are destroyed first: their listeners (middleware threads)
+  // use mu_ and cv_, and a reader's destruction waits for its listener.
+  wire::Reader<wire::StateMsg> states_;
+  wire::Reader<wire::CommandMsg> commands_;
+  wire::Reader<wire::EventMsg> events_;
+  wire::Reader<wire::RunStatusMsg> status_;
 };
 
 }  // namespace ffsr::observe
