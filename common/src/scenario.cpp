@@ -362,6 +362,22 @@ class Reader {
   std::string file_;
 };
 
+/// The newest of `items` (entry `list_path`[i], i its index) must not repeat an earlier one's
+/// `field` (its name or id): a list whose entries are looked up by it.
+template <class T, class Key>
+void check_unique(const Reader& r, const std::vector<T>& items, const std::string& list_path, const char* field,
+                  const char* article, Key key) {
+  const std::size_t i = items.size() - 1;
+  for (std::size_t j = 0; j < i; ++j)
+    if (key(items[j]) == key(items[i]))
+      r.fail(sub(idx(list_path, i), field), std::string(article) + " " + field + " not used by " + idx(list_path, j),
+             as_json_string(key(items[i])));
+}
+template <class T>
+void check_unique_name(const Reader& r, const std::vector<T>& items, const std::string& list_path) {
+  check_unique(r, items, list_path, "name", "a", [](const T& x) -> const std::string& { return x.name; });
+}
+
 // ---------------------------------------------------------------------------------------
 // Sections
 
@@ -505,9 +521,7 @@ std::vector<T> read_named_list(const Reader& r, const json& v, const std::string
   r.array(*list, lp, false, key);
   for (std::size_t i = 0; i < list->size(); ++i) {
     out.push_back(read_one((*list)[i], idx(lp, i), i));
-    for (std::size_t j = 0; j < i; ++j)
-      if (out[j].name == out[i].name)
-        r.fail(sub(idx(lp, i), "name"), "a name not used by " + idx(lp, j), as_json_string(out[i].name));
+    check_unique_name(r, out, lp);
   }
   return out;
 }
@@ -1027,9 +1041,7 @@ std::vector<PhaseSpec> read_phases(const Reader& r, const json& v, const std::st
   std::vector<PhaseSpec> phases;
   for (std::size_t i = 0; i < v.size(); ++i) {
     phases.push_back(read_phase(r, v[i], idx(p, i), cs, robot));
-    for (std::size_t j = 0; j < i; ++j)
-      if (phases[j].name == phases[i].name)
-        r.fail(sub(idx(p, i), "name"), "a name not used by " + idx(p, j), as_json_string(phases[i].name));
+    check_unique_name(r, phases, p);
   }
 
   // Exit targets.
@@ -1304,9 +1316,7 @@ std::vector<MetricSpec> read_metrics(const Reader& r, const json& v, const std::
   std::vector<MetricSpec> out;
   for (std::size_t i = 0; i < v.size(); ++i) {
     out.push_back(read_metric(r, v[i], idx(p, i), s, columns));
-    for (std::size_t j = 0; j < i; ++j)
-      if (out[j].name == out[i].name)
-        r.fail(sub(idx(p, i), "name"), "a name not used by " + idx(p, j), as_json_string(out[i].name));
+    check_unique_name(r, out, p);
   }
   return out;
 }
@@ -1335,10 +1345,7 @@ Scenario read_scenario(const Reader& r, const json& root) {
   const json& cs = r.array(r.required(root, "", "controllers"), "controllers", true, "controllers");
   for (std::size_t i = 0; i < cs.size(); ++i) {
     s.controllers.push_back(read_controller(r, cs[i], idx("controllers", i)));
-    for (std::size_t j = 0; j < i; ++j)
-      if (s.controllers[j].id == s.controllers[i].id)
-        r.fail(sub(idx("controllers", i), "id"), "an id not used by " + idx("controllers", j),
-               as_json_string(s.controllers[i].id));
+    check_unique(r, s.controllers, "controllers", "id", "an", [](const ControllerSpec& c) -> const std::string& { return c.id; });
   }
   s.channels = read_channels(r, Reader::optional(root, "channels"), "channels", s.controllers);
   s.phases = read_phases(r, r.required(root, "", "phases"), "phases", s.controllers, s.robot);
