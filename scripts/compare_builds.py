@@ -9,8 +9,6 @@ which must be the same for both builds (the speed work changes no result).
 OLD_BIN and NEW_BIN are build/bin folders (e.g. a worktree's at an earlier commit). Prints one
 line per run, then the medians side by side. docs/performance.md quotes its output."""
 import argparse
-import csv
-import glob
 import json
 import os
 import shutil
@@ -18,6 +16,8 @@ import statistics
 import subprocess
 import sys
 import tempfile
+
+from benchmark import cpu_per_step  # scripts/benchmark.py, beside this script
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -37,13 +37,7 @@ def run(bin_dir, scenario, work, extra):
         sys.exit("%s left no summary:\n%s" % (bin_dir, r.stdout))
     if s["end_reason"] != "completed":
         sys.exit("%s: the run did not complete (%s)" % (bin_dir, s["end_reason"]))
-    cpu = {}
-    for f in glob.glob(os.path.join(trace, "*.cpu.csv")):
-        rows = list(csv.DictReader(open(f)))
-        if len(rows) >= 2 and int(rows[-1]["step"]) > int(rows[0]["step"]):
-            cpu[os.path.basename(f)[:-len(".cpu.csv")]] = (int(rows[-1]["cpu_ns"]) - int(rows[0]["cpu_ns"])) / 1e3 / (
-                int(rows[-1]["step"]) - int(rows[0]["step"]))
-    return 1e6 * s["wall_time_s"] / s["steps"], cpu, s["state_log_sha256"]
+    return 1e6 * s["wall_time_s"] / s["steps"], cpu_per_step(trace), s["state_log_sha256"]
 
 
 def main():
