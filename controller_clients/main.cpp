@@ -39,7 +39,7 @@ class ControllerClient {
         domain_(scenario.runtime.domain_id, run_id, spec.id, scenario.runtime.liveliness_lease_s, wire::discovery_from_name(scenario.runtime.discovery)),
         command_writer_(domain_),
         announce_writer_(domain_),
-        state_reader_(domain_),
+        state_reader_(domain_, wire::Delivery::Reliable, spec.id),  // its own partition: the States it takes part in
         status_reader_(domain_) {
     if (!inject.empty()) {
       auto at = inject.find('@');

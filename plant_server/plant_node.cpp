@@ -39,6 +39,8 @@ PlantNode::PlantNode(const Scenario& scenario, const PlantNodeOptions& options)
   // controller it learns from the orchestrator's roster (in the grants), so that the two agree
   // on whose commands count.
   domain_.trust_first_only({kOrchestratorId});
+  for (const auto& c : scenario.controllers)
+    to_controllers_.push_back(ToController{c.id, std::make_unique<wire::Writer<wire::StateMsg>>(domain_, c.id), 0.0});
   for (const auto& channel : known_channels())
     last_applied_[channel] = std::vector<double>(static_cast<size_t>(channel_width(scenario.robot, channel)), 0.0);
   grant_reader_.on_data([this] { on_grants(); });
@@ -204,9 +206,17 @@ void PlantNode::publish_state() {
   msg.plant = model_.snapshot();
   const std::optional<Divergence> diverged = check_divergence(scenario_, msg.plant, step_);
   trace_.mark(step_, "write_begin");
-  state_writer_.write(msg);  // the diverged state too: the record shows how far it went
+  // The diverged state too: the record shows how far it went. The controllers that answer it
+  // first: they are on the step's critical path, the orchestrator is not.
+  const double now = wall_seconds();
+  for (auto& to : to_controllers_)
+    if (takes_part(assignment_, to.id)) {
+      to.writer->write(msg);
+      to.last_write_s = now;
+    }
+  state_writer_.write(msg);
   trace_.mark(step_, "write_end");
-  last_state_s_ = wall_seconds();
+  last_state_s_ = now;
   if (diverged) report_divergence(*diverged);
 }
 
@@ -231,11 +241,19 @@ void PlantNode::report_divergence(const Divergence& d) {
 /// After the start a hello says the plant is alive while a step waits, every kPlantIdleHello_s: no
 /// more often, so that a stopped orchestrator's backlog of them (the writer keeps the last 64)
 /// cannot push out the State it has not read yet.
+/// A controller that takes no part in the current step gets no State, so it hears the same
+/// hello every kPlantIdleHello_s on its own writer.
 void PlantNode::say_hello_if_idle(double now) {
-  if (step_ >= 0 && now - last_state_s_ < kPlantIdleHello_s) return;
+  if (options_.mute_hello) return;
   wire::StateMsg hello;
   hello.header = hello_header(options_.run_id, kPlantId);
-  if (!options_.mute_hello) state_writer_.write(hello);
+  for (auto& to : to_controllers_)
+    if (step_ < 0 || now - to.last_write_s >= kPlantIdleHello_s) {
+      to.writer->write(hello);
+      to.last_write_s = now;
+    }
+  if (step_ >= 0 && now - last_state_s_ < kPlantIdleHello_s) return;
+  state_writer_.write(hello);
   last_state_s_ = now;
 }
 
@@ -266,6 +284,8 @@ void PlantNode::announce_if_changed() {
   a.role = "plant";
   a.channels = known_channels();
   a.state_readers = state_writer_.matched_reader_ids();
+  for (const auto& to : to_controllers_)
+    for (auto& id : to.writer->matched_reader_ids()) a.state_readers.push_back(std::move(id));
   std::sort(a.state_readers.begin(), a.state_readers.end());
   for (const auto& id : command_reader_.matched_writer_ids())  // matched, and a hello has come through
     if (heard_.count(id)) a.command_writers.push_back(id);

@@ -57,7 +57,16 @@ class PlantNode {
   StepTrace trace_{"plant"};  // FFSR_TRACE=DIR: where a step's time goes (scripts/benchmark.py)
   PlantModel model_;
   wire::Domain domain_;
-  wire::Writer<wire::StateMsg> state_writer_;
+  wire::Writer<wire::StateMsg> state_writer_;  // the run's partition: the orchestrator and observers
+  // One State writer per controller of the scenario, in that controller's own partition: a
+  // controller receives State{k} only when State{k}'s assignment names it (active or shadow),
+  // and between those a hello every kPlantIdleHello_s (a late joiner hears the plant).
+  struct ToController {
+    std::string id;
+    std::unique_ptr<wire::Writer<wire::StateMsg>> writer;
+    double last_write_s = 0;  // wall time of the last State or hello written to it
+  };
+  std::vector<ToController> to_controllers_;
   wire::Writer<wire::AnnouncementMsg> announce_writer_;
   wire::Writer<wire::EventMsg> event_writer_;
 

@@ -164,22 +164,46 @@ def replay_beside_pingpong(bin_dir, scenario, state_csv, env, cpu):
             proc.wait()
 
 
-def skeleton(bin_dir, scenario, env, physics, steps=3000, pinned=True, shadows=0, silent=0):
+def first_phase_parts(scenario):
+    """The controllers of a scenario's first phase: (active, shadows), in the scenario's order.
+    Shadows are the phase's and each failover channel's standby (the orchestrator adds it)."""
+    sc = json.load(open(scenario))
+    phase = sc["phases"][0]
+    active = set(phase.get("assign", {}).values())
+    shadow = {s for ss in phase.get("shadow", {}).values() for s in ss}
+    shadow |= {c["standby"] for c in sc.get("channels", {}).values() if c.get("fault_policy") == "failover"}
+    ids = [c["id"] for c in sc["controllers"]]
+    return [i for i in ids if i in active], [i for i in ids if i in shadow - active]
+
+
+def skeleton(bin_dir, scenario, env, physics, steps=3000, pinned=True, shadows=0, whole_phase=False):
     """One skeleton lockstep run: the plant's JSON line (period, work, overhead, us), with "cpu":
     each process's CPU time per step by its id ("plant", "orchestrator", a controller's id).
     pinned: placed as --pin-cpus places a run, else as the default run (no taskset, no nice).
-    shadows: that many more controllers answering every State, which the plant does not wait for;
-    silent: that many more (the scenario's next controllers) reading State only."""
+    shadows: that many more controllers answering every State, which the plant does not wait for.
+    whole_phase: every controller of the scenario, as in its first phase: the active ones answer
+    and are waited for, its shadows (a failover standby too) answer, the others take no part
+    (the plant sends them no State, as ffsr-plant does not)."""
     exe = os.path.join(bin_dir, "ffsr-wire-bench")
     rid = "skeleton_%d_%d" % (os.getpid(), int(time.time() * 1000) % 100000000)
     pin = on_cpu if pinned and os.cpu_count() > 1 else (lambda c: [])
     nice = ["nice", "-n", "19"] if pinned else []
     base = [exe, "--scenario", scenario, "--run-id", rid, "--skeleton"]
-    roles = [nice + pin(1) + base + ["orchestrator"], pin(1) + base + ["controller"]]
-    roles += [pin(1) + base + ["controller", "--index", str(i), "--silent"] for i in range(1, silent + 1)]
-    roles += [pin(1) + base + ["controller", "--index", str(100 + j)] for j in range(1, shadows + 1)]
+    # ffsr-wire-bench names controller I as the scenario's, or past the last FIRST_shadowI.
+    ids = [c["id"] for c in json.load(open(scenario))["controllers"]]
+    roles = [nice + pin(1) + base + ["orchestrator"]]
+    if whole_phase:
+        active, shadow = first_phase_parts(scenario)
+        to, idle = active + shadow, [i for i in ids if i not in active + shadow]
+        roles += [pin(1) + base + ["controller", "--index", str(ids.index(i))] + (["--silent"] if i in idle else []) for i in ids]
+        answers = len(active)
+    else:
+        roles += [pin(1) + base + ["controller"]]
+        roles += [pin(1) + base + ["controller", "--index", str(100 + j)] for j in range(1, shadows + 1)]
+        to, idle, answers = [ids[0]] + ["%s_shadow%d" % (ids[0], 100 + j) for j in range(1, shadows + 1)], [], 1
     others = [subprocess.Popen(r, env=env, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True) for r in roles]
-    r = sh(pin(0) + base + ["plant", "--steps", str(steps), "--readers", str(len(roles))] +
+    r = sh(pin(0) + base + ["plant", "--steps", str(steps), "--to", ",".join(to), "--answers", str(answers)] +
+           (["--idle", ",".join(idle)] if idle else []) +
            (["--physics"] if physics else ["--work-us", "120"]), env=env, timeout=180)
     out = json.loads(r.stdout.strip().splitlines()[-1])
     out["cpu"] = {"plant": out["cpu_us_per_step"]}
@@ -287,7 +311,8 @@ def main():
     arm_alone, arm_multi = {n: [] for n in arm_links}, {n: [] for n in arm_links}  # us per step
     mission = os.path.join(ROOT, "configs", "ch5_mission.json")
     mission_spec = json.load(open(mission))
-    mission_silent = len(mission_spec["controllers"]) - 1
+    mission_active, mission_shadow = first_phase_parts(mission)
+    mission_idle = len(mission_spec["controllers"]) - len(mission_active) - len(mission_shadow)
     skel_shadow = {k: [] for k in shadow_counts}
     variants = {k: shadow_variant(a.scenario, k, os.path.join(work, "shadow%d.json" % k)) for k in shadow_counts}
     arms = {n: arm_variant(n, os.path.join(work, "arm%d.json" % n)) for n in arm_links}
@@ -348,9 +373,10 @@ def main():
             mission_inproc.append(si_m["real_time_factor"])
         if a.quick:
             # The bounds' skeletons, once each, short: every process answers and reports its CPU.
-            for extra, who in ((dict(shadows=1), 4), (dict(silent=mission_silent), 2 + len(mission_spec["controllers"]))):
-                sk = skeleton(a.bin, mission if "silent" in extra else a.scenario, env, True, steps=300, pinned=False, **extra)
-                if len(sk["cpu"]) != who or not all(v > 0 for v in sk["cpu"].values()):
+            for extra, who in ((dict(shadows=1), 4), (dict(whole_phase=True), 2 + len(mission_active) + len(mission_shadow))):
+                sk = skeleton(a.bin, mission if "whole_phase" in extra else a.scenario, env, True, steps=300, pinned=False, **extra)
+                # Every process reports; the idle ones (no State, so no CPU per step) with 0.
+                if len(sk["cpu"]) < who or sum(v > 0 for v in sk["cpu"].values()) != who:
                     sys.exit("a skeleton (%s) did not report every process's CPU: %s" % (extra, sk))
             rt_small.append(ddsperf_round_trip_us(12, 3, env))
             rt_state.append(ddsperf_round_trip_us(1024, 3, env))
@@ -363,12 +389,12 @@ def main():
         skel_spin.append(skeleton(a.bin, a.scenario, env, False))
         skel_physics.append(skeleton(a.bin, a.scenario, env, True))
         # The floors of the targets: the same skeleton in the default placement, with 1, 2, 4, 8
-        # shadow controllers, and the mission's plant with its six controllers (the approach: one
-        # answers, five read State only).
+        # shadow controllers, and the mission's plant with its six controllers as in the approach
+        # (one active, the failover standby in shadow, four taking no part).
         skel_default.append(skeleton(a.bin, a.scenario, env, True, pinned=False))
         for k in shadow_counts:
             skel_shadow[k].append(skeleton(a.bin, a.scenario, env, True, pinned=False, shadows=k))
-        skel_mission.append(skeleton(a.bin, mission, env, True, pinned=False, silent=mission_silent))
+        skel_mission.append(skeleton(a.bin, mission, env, True, pinned=False, whole_phase=True))
         w = sh([os.path.join(a.bin, "ffsr-wire-bench"), "--scenario", a.scenario], env=env)
         bare_writes.append(json.loads(w.stdout.strip().splitlines()[-1]))
         rt_small.append(ddsperf_round_trip_us(12, 4, env))
@@ -581,7 +607,8 @@ controller's core.
          skel_row("default scenario, placed as `--pin-cpus`", skel_physics),
          skel_row("default scenario, default placement", skel_default)] +
         [skel_row("default scenario, default placement, %d shadow%s" % (k, "" if k == 1 else "s"), skel_shadow[k]) for k in shadow_counts] +
-        [skel_row("mission, default placement (1 answering, %d reading)" % mission_silent, skel_mission)])
+        [skel_row("mission, default placement, as in its approach (%d active, %d in shadow, %d taking no part)" % (
+            len(mission_active), len(mission_shadow), mission_idle), skel_mission)])
     met_count = sum(ok for r, ok in targets)
     scaling_rows = "\n".join(
         ["| default scenario, %d shadow controller%s (`ffsr run`) | %.0f us/step | %s |" % (
@@ -617,8 +644,8 @@ QoS and samples, each process answering at once; no control law, no checks, no r
 - (m')/(a) and (m)/(a): the skeleton's step with the scenario's physics, plus the control law, over
   the same physics alone in the skeleton's process; placed as the run is.
 - the CPU rows: the skeleton's orchestrator and controller, which only take the samples and answer.
-- the mission: its skeleton (its plant, one controller answering and the other
-  {mission_silent} reading State, as in the approach phase): 1 ms over its step period.
+- the mission: its skeleton as in its approach phase (its plant; {len(mission_active)} controller active,
+  {len(mission_shadow)} in shadow (the failover standby) and {mission_idle} taking no part, sent no State): 1 ms over its step period.
 - the shadows: what each skeleton shadow (answering every State) adds to the skeleton's step, as
   a share of the real step without shadows.
 

@@ -24,6 +24,7 @@
 #include <set>
 #include <stdexcept>
 #include <thread>
+#include <tuple>
 #include <type_traits>
 #include <unordered_map>
 
@@ -861,6 +862,21 @@ Discovery discovery_from_name(const std::string& name) {
 
 std::string discovery_tag(const std::string& run_id) { return "ffsr_" + run_id; }
 
+namespace {
+/// A publisher and a subscriber of `participant` in one partition.
+std::pair<dds_entity_t, dds_entity_t> make_publisher_subscriber(dds_entity_t participant, const std::string& partition) {
+  const char* parts[] = {partition.c_str()};
+  dds_qos_t* qos = dds_create_qos();
+  dds_qset_partition(qos, 1, parts);
+  const dds_entity_t publisher = dds_create_publisher(participant, qos, nullptr);
+  const dds_entity_t subscriber = dds_create_subscriber(participant, qos, nullptr);
+  dds_delete_qos(qos);
+  check(publisher, ("create publisher in " + partition).c_str());
+  check(subscriber, ("create subscriber in " + partition).c_str());
+  return {publisher, subscriber};
+}
+}  // namespace
+
 Domain::Domain(int domain_id, const std::string& run_id, const std::string& participant_id, double liveliness_lease_s,
                Discovery discovery)
     : run_id_(run_id), participant_id_(participant_id), liveliness_lease_s_(liveliness_lease_s), impl_(std::make_unique<Impl>()) {
@@ -889,15 +905,7 @@ Domain::Domain(int domain_id, const std::string& run_id, const std::string& part
                             .c_str());
   check(participant_, "create participant (is CYCLONEDDS_URI valid?)");
   // One partition per run: several runs share a machine or a domain without crosstalk.
-  std::string partition = "ffsr_run_" + run_id;
-  const char* parts[] = {partition.c_str()};
-  dds_qos_t* qos = dds_create_qos();
-  dds_qset_partition(qos, 1, parts);
-  publisher_ = dds_create_publisher(participant_, qos, nullptr);
-  subscriber_ = dds_create_subscriber(participant_, qos, nullptr);
-  dds_delete_qos(qos);
-  check(publisher_, "create publisher");
-  check(subscriber_, "create subscriber");
+  std::tie(publisher_, subscriber_) = make_publisher_subscriber(participant_, partition());
   dds_guid_t guid;
   check(dds_get_guid(participant_, &guid), "participant GUID");
   guid_ = hex(guid);
@@ -909,19 +917,36 @@ Domain::Domain(int domain_id, const std::string& run_id, const std::string& part
   impl_->start_asserting(liveliness_lease_s_);
 }
 
+std::string Domain::partition(const std::string& to) const {
+  return "ffsr_run_" + run_id_ + (to.empty() ? "" : ".to." + to);
+}
+
+int32_t Domain::publisher_handle(const std::string& to) {
+  if (to.empty()) return publisher_;
+  auto it = to_.find(to);
+  if (it == to_.end()) it = to_.emplace(to, make_publisher_subscriber(participant_, partition(to))).first;
+  return it->second.first;
+}
+
+int32_t Domain::subscriber_handle(const std::string& to) {
+  if (to.empty()) return subscriber_;
+  publisher_handle(to);
+  return to_.at(to).second;
+}
+
 Domain::~Domain() {
   impl_->stop_asserting();
   if (participant_ > 0) dds_delete(participant_);
 }
 
 template <class Msg>
-Writer<Msg>::Writer(Domain& domain) : domain_(domain), kept_(std::make_unique<Kept>()) {
+Writer<Msg>::Writer(Domain& domain, const std::string& to) : domain_(domain), kept_(std::make_unique<Kept>()) {
   dds_entity_t topic = make_topic<Msg>(domain.participant_handle());
   dds_qos_t* qos = make_qos(Traits<Msg>::durability, Delivery::Reliable, domain.participant_id());
   // Asserted by the domain's own thread while the process runs (Domain::Impl): a reader of
   // this run learns of a SIGKILL or a SIGSTOP within about a lease, on any host.
   dds_qset_liveliness(qos, DDS_LIVELINESS_MANUAL_BY_TOPIC, static_cast<dds_duration_t>(domain.liveliness_lease_s() * 1e9));
-  writer_ = dds_create_writer(domain.publisher_handle(), topic, qos, nullptr);
+  writer_ = dds_create_writer(domain.publisher_handle(to), topic, qos, nullptr);
   dds_delete_qos(qos);
   check(writer_, Traits<Msg>::topic);
   domain.impl().add_writer(writer_);
@@ -974,14 +999,14 @@ struct Reader<Msg>::Sample {
 };
 
 template <class Msg>
-Reader<Msg>::Reader(Domain& domain, Delivery delivery)
+Reader<Msg>::Reader(Domain& domain, Delivery delivery, const std::string& to)
     : domain_(domain), publications_(std::make_unique<Publications>()), sample_(std::make_unique<Sample>()) {
   dds_entity_t topic = make_topic<Msg>(domain.participant_handle());
   dds_qos_t* qos = make_qos(Traits<Msg>::durability, delivery, domain.participant_id());
   // Never its own participant's samples: the orchestrator reads the event topic it also writes,
   // and a local sample would run this reader's listener inside the writer's call.
   dds_qset_ignorelocal(qos, DDS_IGNORELOCAL_PARTICIPANT);
-  reader_ = dds_create_reader(domain.subscriber_handle(), topic, qos, nullptr);
+  reader_ = dds_create_reader(domain.subscriber_handle(to), topic, qos, nullptr);
   dds_delete_qos(qos);
   check(reader_, Traits<Msg>::topic);
   install_listener();

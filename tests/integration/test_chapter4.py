@@ -214,10 +214,35 @@ h.check(ee["s2", "direct"] < 1e-3 and ee["s2", "direct"] < ee["s2", "indirect"] 
         "Scenario 2: direct (task-space) control stays well below (%.3f mm)" % (1e3 * ee["s2", "direct"]))
 
 # ---- controller comparison as a user does it ----------------------------------------------------
+trace = os.path.join(d, "swap_trace")
+os.makedirs(trace, exist_ok=True)
+h.ENV["FFSR_TRACE"] = trace  # every process's step trace: which States each controller received
 rows, s, out = run("ch4_swap_csmc_to_avsc")
+del h.ENV["FFSR_TRACE"]
 swaps = sorted((a["channel"], a["controller"], a["first_step"]) for a in s["assignments"])
 h.check(swaps == [("joints", "avsc", 100), ("joints", "csmc", 0), ("wheels", "avsc", 100), ("wheels", "csmc", 0)],
         "swap run: both channels move from CSMC to AVSC at step 100", swaps)
+
+
+def marks(who):
+    """(ns, step, mark) of a process's trace."""
+    with open(os.path.join(trace, who + ".csv")) as f:
+        return [(int(r[0]), int(r[1]), r[2]) for r in (line.split(",") for line in f.read().splitlines()[1:])]
+
+
+# A controller receives State only in the steps it takes part in (its own partition): between
+# those, only the plant's hello every 0.1 s. Before that, it received every State of the run.
+plant_marks = marks("plant")
+run_from = min(ns for ns, k, m in plant_marks if m == "write_begin" and k == 0)
+run_to = max(ns for ns, k, m in plant_marks if m == "write_begin")
+for who, idle in (("csmc", "after step 99"), ("avsc", "before step 100")):
+    c = marks("controller_" + who)
+    computed = [ns for ns, k, m in c if m == "compute_begin"]
+    lo, hi = (max(computed), run_to) if who == "csmc" else (run_from, min(computed))
+    received = sum(1 for ns, k, m in c if m == "state_in" and lo < ns < hi)
+    allowed = 2 + 10 * (hi - lo) / 1e9
+    h.check(received <= allowed, "swap run: %s, taking no part %s, receives %d States over %.2f s (its hellos only: at most %.0f, "
+            "not one per step)" % (who, idle, received, (hi - lo) / 1e9, allowed))
 ts_swap = settling_times(rows, s["dt_s"])
 h.check(all(x < 10 for x in ts_swap), "swap run: every channel settles after the hand-over (%s)" % fmt(ts_swap))
 rows, s, out = run("ch4_shadow_asmc")

@@ -1,6 +1,6 @@
 // ffsr-rogue: an attacker for the integration tests, built from idl/ffsr.idl alone (the C types
 // idlc generates and the Cyclone DDS C API; none of the project's own code). It joins a run's
-// partition as a participant of its own and forges what the run's processes write, each writer
+// partitions as a participant of its own and forges what the run's processes write, each writer
 // claiming in its USER_DATA the id it forges, as a careful attacker would:
 //   --attack bad-commands  for --count States from --first-step on, four bad commands each: from
 //                          a stranger, from another run, for a stale step, non-finite
@@ -213,11 +213,14 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "rogue: participant: %s\n", dds_strretcode(r.participant));
     return 1;
   }
-  const std::string partition = "ffsr_run_" + r.run_id;
-  const char* parts[] = {partition.c_str()};
+  // It writes in the run's partition and in every controller's own (where each reads its
+  // State: docs/interface.md), and reads in the run's.
+  const std::string partition = "ffsr_run_" + r.run_id, controllers = partition + ".to.*";
+  const char* parts[] = {partition.c_str(), controllers.c_str()};
   dds_qos_t* q = dds_create_qos();
-  dds_qset_partition(q, 1, parts);
+  dds_qset_partition(q, 2, parts);
   r.publisher = dds_create_publisher(r.participant, q, nullptr);
+  dds_qset_partition(q, 1, parts);
   r.subscriber = dds_create_subscriber(r.participant, q, nullptr);
   dds_delete_qos(q);
 

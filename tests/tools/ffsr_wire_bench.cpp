@@ -16,13 +16,15 @@
 //   ffsr-wire-bench --scenario FILE --skeleton plant|controller|orchestrator --run-id R
 //                   [--steps N] [--work-us W | --physics] [--secure KEYS_DIR]
 //                   [--index I [--silent]]           (controller)
-//                   [--answers A] [--readers R]      (plant)
+//                   [--answers A] [--to IDS] [--idle IDS]   (plant; IDS: comma-separated)
 // (--secure: DDS Security with the role's identity of an `ffsr keys init` folder of the scenario.)
 // More controllers make the floor of a bigger run: controller I is the scenario's controller I
 // (its own Command{0}), or, past the last, a copy of the first named FIRST_shadowI; a --silent
-// one only reads State, as a controller that takes no part in a phase does. The plant waits for
-// --readers State readers (the controllers and the orchestrator) and integrates step k once it
-// holds Command{k} from --answers writers. Every role prints its process's CPU time per step
+// one never answers, as a controller that takes no part in a phase. As ffsr-plant, the plant
+// writes State to the orchestrator in the run's partition and to each controller in its own:
+// every State to the --to controllers (default: controller 0), none but the last to the --idle
+// ones. It waits for all their readers and integrates step k once it holds Command{k} from the
+// first --answers of the --to controllers (the active ones; the others are shadows). Every role prints its process's CPU time per step
 // (user + system, all threads) in its JSON line, measured from step 20 to its last.
 #include <unistd.h>
 
@@ -79,9 +81,27 @@ struct SkeletonOptions {
   double work_us = 120;
   bool physics = false;
   bool silent = false;  // controller: reads State, never answers
-  size_t answers = 1;   // plant: Command{k} from this many writers before it integrates step k
-  size_t readers = 2;   // plant: State readers to match before it starts
+  size_t answers = 1;   // plant: Command{k} from this many of the --to controllers (the first) before it integrates step k
+  std::vector<std::string> to, idle;  // plant: the controllers sent every State / only the end
 };
+
+std::vector<std::string> split_ids(const std::string& list) {
+  std::vector<std::string> ids;
+  std::string::size_type from = 0;
+  while (from < list.size()) {
+    auto comma = list.find(',', from);
+    if (comma == std::string::npos) comma = list.size();
+    if (comma > from) ids.push_back(list.substr(from, comma - from));
+    from = comma + 1;
+  }
+  return ids;
+}
+
+/// Controller I of a skeleton: the scenario's controller I, or past the last a shadow of the first.
+std::string skeleton_controller_id(const ffsr::Scenario& scenario, size_t index) {
+  if (index < scenario.controllers.size()) return scenario.controllers[index].id;
+  return scenario.controllers.front().id + "_shadow" + std::to_string(index);
+}
 
 int skeleton(const std::string& role, const std::string& run_id, const ffsr::wire::StateMsg& state0,
              const ffsr::wire::CommandMsg& command0, const ffsr::Scenario& scenario, const SkeletonOptions& o) {
@@ -111,7 +131,8 @@ int skeleton(const std::string& role, const std::string& run_id, const ffsr::wir
       });
     }
     int64_t last = -1;
-    Reader<StateMsg> states(domain);  // after what its listener uses, so it goes first
+    // A controller reads State in its own partition, as ffsr-controller does.
+    Reader<StateMsg> states(domain, Delivery::Reliable, role == "controller" ? domain.participant_id() : std::string());  // after what its listener uses, so it goes first
     states.on_data([&] {
       std::lock_guard<std::mutex> lock(mu);
       for (const auto& st : states.take()) {
@@ -142,16 +163,32 @@ int skeleton(const std::string& role, const std::string& run_id, const ffsr::wir
     return 0;
   }
   if (role != "plant") throw std::runtime_error("--skeleton: expected plant, controller or orchestrator, got " + role);
+  // As ffsr-plant: State to the orchestrator in the run's partition, and to each controller in
+  // its own: every State to the --to controllers (they take part), only the end to the --idle ones.
   Writer<StateMsg> states(domain);
+  std::vector<std::pair<std::unique_ptr<Writer<StateMsg>>, bool>> to_controllers;  // writer, takes part
+  for (const auto& id : o.to) to_controllers.emplace_back(std::make_unique<Writer<StateMsg>>(domain, id), true);
+  for (const auto& id : o.idle) to_controllers.emplace_back(std::make_unique<Writer<StateMsg>>(domain, id), false);
+  auto write_state = [&](const StateMsg& msg) {
+    for (auto& [writer, takes_part] : to_controllers)
+      if (takes_part || msg.header.step == kEnd) writer->write(msg);
+    states.write(msg);
+  };
   Reader<CommandMsg> commands(domain);
   Reader<GrantMsg> grants(domain);
-  // Wait for both readers of State and both writers towards the plant; then State{0} is written
+  // Wait for every reader of State and both writers towards the plant; then State{0} is written
   // again every 100 ms until it is answered (a tool, not the runtime: a first sample may be lost).
-  while (states.matched_reader_ids().size() < o.readers || commands.matched_writer_ids().empty() || grants.matched_writer_ids().empty())
+  auto state_readers = [&] {
+    size_t n = states.matched_reader_ids().size();
+    for (const auto& w : to_controllers) n += w.first->matched_reader_ids().size();
+    return n;
+  };
+  while (state_readers() < 1 + to_controllers.size() || commands.matched_writer_ids().empty() || grants.matched_writer_ids().empty())
     std::this_thread::sleep_for(std::chrono::milliseconds(10));
   int64_t k = 0;
   bool have_command = false, have_grant = false, worked = false;
-  std::set<std::string> answered;  // the writers of Command{k} so far
+  std::set<std::string> answered;  // the writers of Command{k} so far, of those waited for
+  const std::set<std::string> waited_for(o.to.begin(), o.to.begin() + static_cast<long>(std::min(o.answers, o.to.size())));
   double t_first = 0, t_last = 0;
   const long warm_up = 20;
   StateMsg st = state0;
@@ -183,7 +220,7 @@ int skeleton(const std::string& role, const std::string& run_id, const ffsr::wir
       done = true;
       return;
     }
-    states.write(st);
+    write_state(st);
   };
   auto advance = [&] {  // mu held
     if (have_command && !worked) {
@@ -207,7 +244,8 @@ int skeleton(const std::string& role, const std::string& run_id, const ffsr::wir
   commands.on_data([&] {
     std::lock_guard<std::mutex> lock(mu);
     for (const auto& c : commands.take())
-      if (c.header.step == k && answered.insert(c.header.writer_id).second && answered.size() >= o.answers)
+      if (c.header.step == k && waited_for.count(c.header.writer_id) && answered.insert(c.header.writer_id).second &&
+          answered.size() == waited_for.size())
         have_command = true;
     advance();
   });
@@ -228,7 +266,7 @@ int skeleton(const std::string& role, const std::string& run_id, const ffsr::wir
   }
   st.header.step = kEnd;
   for (int i = 0; i < 5; ++i) {
-    states.write(st);
+    write_state(st);
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
   }
   const double period = (t_last - t_first) / static_cast<double>(steps);
@@ -258,8 +296,7 @@ int main(int argc, char** argv) {
     ffsr::ControllerOutput out;
     law->compute(ffsr::ControllerInput{0, 0.0, state.phase, &state.plant}, out);
     ffsr::wire::CommandMsg command;
-    command.header = ffsr::wire::Header{state.header.run_id, 0, 0, 0,
-                                        index < scenario.controllers.size() ? spec.id : spec.id + "_shadow" + std::to_string(index)};
+    command.header = ffsr::wire::Header{state.header.run_id, 0, 0, 0, skeleton_controller_id(scenario, index)};
     for (auto& [channel, values] : out.channels) command.channels.push_back(ffsr::wire::ChannelCommand{channel, values});
     command.diagnostics = out.diagnostics;
     if (args.has("skeleton") && args.has("secure")) {
@@ -273,7 +310,8 @@ int main(int argc, char** argv) {
       o.physics = args.has("physics");
       o.silent = args.has("silent");
       o.answers = static_cast<size_t>(args.number("answers", 1));
-      o.readers = static_cast<size_t>(args.number("readers", 2));
+      o.to = split_ids(args.get("to", skeleton_controller_id(scenario, 0)));
+      o.idle = split_ids(args.get("idle", ""));
       return skeleton(args.get("skeleton", ""), args.required("run-id"), state, command, scenario, o);
     }
 

@@ -246,8 +246,13 @@ class Domain {
   double liveliness_lease_s() const { return liveliness_lease_s_; }
 
   int32_t participant_handle() const { return participant_; }
-  int32_t publisher_handle() const { return publisher_; }
-  int32_t subscriber_handle() const { return subscriber_; }
+  /// The run's publisher and subscriber (partition ffsr_run_<run id>); with `to`, those of the
+  /// run's partition for one participant, ffsr_run_<run id>.to.<to> (made on first use): what
+  /// the plant sends one controller only (its State while it takes part; docs/interface.md).
+  int32_t publisher_handle(const std::string& to = {});
+  int32_t subscriber_handle(const std::string& to = {});
+  /// The partition name of the run's traffic (`to` empty) or of one participant's.
+  std::string partition(const std::string& to = {}) const;
 
   struct Impl;  // pins and rejections, shared by the readers (wire.cpp)
   Impl& impl() { return *impl_; }
@@ -256,14 +261,16 @@ class Domain {
   std::string run_id_, participant_id_, guid_;
   double liveliness_lease_s_ = 0.5;
   int32_t participant_ = 0, publisher_ = 0, subscriber_ = 0;
+  std::map<std::string, std::pair<int32_t, int32_t>> to_;  // `to` -> its publisher, subscriber (made on first use)
   std::unique_ptr<Impl> impl_;
 };
 
-/// A writer of one message type on its fixed topic with its fixed QoS.
+/// A writer of one message type on its fixed topic with its fixed QoS, in the run's partition
+/// or (`to`) in one participant's (Domain::partition).
 template <class Msg>
 class Writer {
  public:
-  explicit Writer(Domain& domain);
+  explicit Writer(Domain& domain, const std::string& to = {});
   ~Writer();
   Writer(const Writer&) = delete;
   Writer& operator=(const Writer&) = delete;
@@ -284,7 +291,8 @@ class Writer {
 template <class Msg>
 class Reader {
  public:
-  explicit Reader(Domain& domain, Delivery delivery = Delivery::Reliable);
+  /// In the run's partition, or (`to`) in this participant's own (Domain::partition).
+  explicit Reader(Domain& domain, Delivery delivery = Delivery::Reliable, const std::string& to = {});
   ~Reader();
   Reader(const Reader&) = delete;
   Reader& operator=(const Reader&) = delete;
