@@ -63,6 +63,7 @@ class ControllerClient {
       // run can stay paused for as long as its user likes.
       for (const auto& s : status_reader_.take()) {
         if (s.mode == "ended") return 0;
+        if (s.mode == "running" || s.mode == "paused") run_started_ = true;
         last_status = wall_seconds();
       }
       {
@@ -126,9 +127,14 @@ class ControllerClient {
   /// controller's commands as reaching them only once a hello has arrived: a match alone does
   /// not prove it, for the first sample of a freshly matched writer can still be missed (seen
   /// once in CI: the orchestrator never got a Command{0} that the plant applied).
+  /// Once the run has started, every kControllerIdleHello_s only: a standby that takes no part
+  /// would otherwise wake the plant and the orchestrator a hundred times a second all run long.
   void say_hello_if_idle() {
     std::lock_guard<std::mutex> lock(mu_);
     if (taking_part_) return;
+    const double now = wall_seconds();
+    if (run_started_ && now - last_hello_s_ < kControllerIdleHello_s) return;
+    last_hello_s_ = now;
     wire::CommandMsg hello;
     hello.header = hello_header(run_id_, spec_.id);
     command_writer_.write(hello);
@@ -175,6 +181,8 @@ class ControllerClient {
   int64_t last_step_ = -1;
   bool taking_part_ = false;  // in the newest State's assignment (active or shadow)
   bool heard_plant_ = false;  // some State of the plant's has arrived
+  bool run_started_ = false;  // the orchestrator's status has said running or paused
+  double last_hello_s_ = 0;
   double last_state_s_ = 0;
   bool announced_ = false, ready_ = false;
   std::string inject_kind_;

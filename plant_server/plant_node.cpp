@@ -206,14 +206,16 @@ void PlantNode::publish_state() {
   msg.plant = model_.snapshot();
   const std::optional<Divergence> diverged = check_divergence(scenario_, msg.plant, step_);
   trace_.mark(step_, "write_begin");
-  // The diverged state too: the record shows how far it went. The controllers that answer it
-  // first: they are on the step's critical path, the orchestrator is not.
+  // The diverged state too: the record shows how far it went. The active controllers first
+  // (the step waits for their commands), then the shadows, then the orchestrator (its grant is
+  // needed only once the step is integrated).
   const double now = wall_seconds();
-  for (auto& to : to_controllers_)
-    if (takes_part(assignment_, to.id)) {
-      to.writer->write(msg);
-      to.last_write_s = now;
-    }
+  for (const bool active : {true, false})
+    for (auto& to : to_controllers_)
+      if (active ? is_active(assignment_, to.id) : takes_part(assignment_, to.id) && !is_active(assignment_, to.id)) {
+        to.writer->write(msg);
+        to.last_write_s = now;
+      }
   state_writer_.write(msg);
   trace_.mark(step_, "write_end");
   last_state_s_ = now;

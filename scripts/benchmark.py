@@ -164,11 +164,11 @@ def replay_beside_pingpong(bin_dir, scenario, state_csv, env, cpu):
             proc.wait()
 
 
-def first_phase_parts(scenario):
-    """The controllers of a scenario's first phase: (active, shadows), in the scenario's order.
+def phase_parts(scenario, index=0):
+    """The controllers of a scenario's phase `index`: (active, shadows), in the scenario's order.
     Shadows are the phase's and each failover channel's standby (the orchestrator adds it)."""
     sc = json.load(open(scenario))
-    phase = sc["phases"][0]
+    phase = sc["phases"][index]
     active = set(phase.get("assign", {}).values())
     shadow = {s for ss in phase.get("shadow", {}).values() for s in ss}
     shadow |= {c["standby"] for c in sc.get("channels", {}).values() if c.get("fault_policy") == "failover"}
@@ -176,12 +176,12 @@ def first_phase_parts(scenario):
     return [i for i in ids if i in active], [i for i in ids if i in shadow - active]
 
 
-def skeleton(bin_dir, scenario, env, physics, steps=3000, pinned=True, shadows=0, whole_phase=False):
+def skeleton(bin_dir, scenario, env, physics, steps=3000, pinned=True, shadows=0, whole_phase=False, phase=0):
     """One skeleton lockstep run: the plant's JSON line (period, work, overhead, us), with "cpu":
     each process's CPU time per step by its id ("plant", "orchestrator", a controller's id).
     pinned: placed as --pin-cpus places a run, else as the default run (no taskset, no nice).
     shadows: that many more controllers answering every State, which the plant does not wait for.
-    whole_phase: every controller of the scenario, as in its first phase: the active ones answer
+    whole_phase: every controller of the scenario, as in its phase `phase`: the active ones answer
     and are waited for, its shadows (a failover standby too) answer, the others take no part
     (the plant sends them no State, as ffsr-plant does not)."""
     exe = os.path.join(bin_dir, "ffsr-wire-bench")
@@ -193,7 +193,7 @@ def skeleton(bin_dir, scenario, env, physics, steps=3000, pinned=True, shadows=0
     ids = [c["id"] for c in json.load(open(scenario))["controllers"]]
     roles = [nice + pin(1) + base + ["orchestrator"]]
     if whole_phase:
-        active, shadow = first_phase_parts(scenario)
+        active, shadow = phase_parts(scenario, phase)
         to, idle = active + shadow, [i for i in ids if i not in active + shadow]
         roles += [pin(1) + base + ["controller", "--index", str(ids.index(i))] + (["--silent"] if i in idle else []) for i in ids]
         answers = len(active)
@@ -302,7 +302,10 @@ def main():
     multi, pinned, alone, alone_parts, rt_small, rt_state, inproc, bare_writes = [], [], [], [], [], [], [], []
     quiet, beside = [], []  # (c): the replay pinned to CPU 0, other CPUs idle / CPU 1 busy with a ping-pong
     skel_spin, skel_physics = [], []  # (s)
-    skel_default, skel_mission = [], []  # floors: (s') in the default placement; the mission's skeleton
+    skel_default = []  # floors: (s') in the default placement
+    # The mission's skeleton, one per kind of phase (its active and shadow counts), and the bound
+    # they give the whole mission, weighted by the steps of each phase in the same repetition.
+    skel_mission, mission_bound = {}, []
     bare = []  # (a0): us per step of the integration alone
     mission_multi, mission_inproc = [], []  # real-time factors
     shadow_counts = [1] if a.quick else [1, 2, 4, 8]
@@ -311,8 +314,11 @@ def main():
     arm_alone, arm_multi = {n: [] for n in arm_links}, {n: [] for n in arm_links}  # us per step
     mission = os.path.join(ROOT, "configs", "ch5_mission.json")
     mission_spec = json.load(open(mission))
-    mission_active, mission_shadow = first_phase_parts(mission)
-    mission_idle = len(mission_spec["controllers"]) - len(mission_active) - len(mission_shadow)
+    mission_kinds = {}  # (active, shadow) counts -> the first phase of that kind
+    for i in range(len(mission_spec["phases"])):
+        act, sha = phase_parts(mission, i)
+        mission_kinds.setdefault((len(act), len(sha)), i)
+    mission_active, mission_shadow = phase_parts(mission)
     skel_shadow = {k: [] for k in shadow_counts}
     variants = {k: shadow_variant(a.scenario, k, os.path.join(work, "shadow%d.json" % k)) for k in shadow_counts}
     arms = {n: arm_variant(n, os.path.join(work, "arm%d.json" % n)) for n in arm_links}
@@ -394,7 +400,21 @@ def main():
         skel_default.append(skeleton(a.bin, a.scenario, env, True, pinned=False))
         for k in shadow_counts:
             skel_shadow[k].append(skeleton(a.bin, a.scenario, env, True, pinned=False, shadows=k))
-        skel_mission.append(skeleton(a.bin, mission, env, True, pinned=False, whole_phase=True))
+        periods = {}
+        for kind, i in mission_kinds.items():
+            sk = skeleton(a.bin, mission, env, True, pinned=False, whole_phase=True, phase=i)
+            skel_mission.setdefault(kind, []).append(sk)
+            periods[mission_spec["phases"][i]["name"]] = sk["period_us"]
+        # Each phase of this repetition's mission run at the period of the skeleton of its kind.
+        weighted = steps = 0
+        for ph in sm["phases"]:
+            i = next(j for j, p in enumerate(mission_spec["phases"]) if p["name"] == ph["name"])
+            act, sha = phase_parts(mission, i)
+            kind_phase = mission_spec["phases"][mission_kinds[(len(act), len(sha))]]["name"]
+            n = ph["last_step"] - ph["first_step"] + 1
+            weighted += n * periods[kind_phase]
+            steps += n
+        mission_bound.append(1e6 * mission_spec["dt_s"] / (weighted / steps))
         w = sh([os.path.join(a.bin, "ffsr-wire-bench"), "--scenario", a.scenario], env=env)
         bare_writes.append(json.loads(w.stdout.strip().splitlines()[-1]))
         rt_small.append(ddsperf_round_trip_us(12, 4, env))
@@ -585,7 +605,7 @@ controller's core.
                                  bound=[k["cpu"].get(c, float("nan")) for k in skel_default]))
     if mission_multi:
         targets.append(ratio_row("mission `configs/ch5_mission.json`: real-time factor, separate processes", 4, mission_multi, False, "%.1f",
-                                 bound=[1e6 * mission_spec["dt_s"] / k["period_us"] for k in skel_mission]))
+                                 bound=mission_bound))
         targets.append(ratio_row("mission: real-time factor, in one process (`--in-process`)", 8, mission_inproc, False, "%.1f"))
     for k in shadow_counts:
         targets.append(ratio_row(f"{k} shadow controller{'s' if k > 1 else ''}: added step time per shadow, as a share of the step without (default placement)",
@@ -607,8 +627,9 @@ controller's core.
          skel_row("default scenario, placed as `--pin-cpus`", skel_physics),
          skel_row("default scenario, default placement", skel_default)] +
         [skel_row("default scenario, default placement, %d shadow%s" % (k, "" if k == 1 else "s"), skel_shadow[k]) for k in shadow_counts] +
-        [skel_row("mission, default placement, as in its approach (%d active, %d in shadow, %d taking no part)" % (
-            len(mission_active), len(mission_shadow), mission_idle), skel_mission)])
+        [skel_row("mission, default placement, as in its phase %s (%d active, %d in shadow (the failover standby), %d taking no part)" % (
+            mission_spec["phases"][i]["name"], na, ns, len(mission_spec["controllers"]) - na - ns), skel_mission[(na, ns)])
+         for (na, ns), i in sorted(mission_kinds.items(), key=lambda x: x[1]) if skel_mission.get((na, ns))])
     met_count = sum(ok for r, ok in targets)
     scaling_rows = "\n".join(
         ["| default scenario, %d shadow controller%s (`ffsr run`) | %.0f us/step | %s |" % (
@@ -644,8 +665,10 @@ QoS and samples, each process answering at once; no control law, no checks, no r
 - (m')/(a) and (m)/(a): the skeleton's step with the scenario's physics, plus the control law, over
   the same physics alone in the skeleton's process; placed as the run is.
 - the CPU rows: the skeleton's orchestrator and controller, which only take the samples and answer.
-- the mission: its skeleton as in its approach phase (its plant; {len(mission_active)} controller active,
-  {len(mission_shadow)} in shadow (the failover standby) and {mission_idle} taking no part, sent no State): 1 ms over its step period.
+- the mission: its skeleton phase by phase (its plant, and its six controllers as each phase has them: the
+  active ones answering, the failover standby answering in shadow, the others taking no part and sent no
+  State), one skeleton per kind of phase; 1 ms over the mean of their periods, weighted by the steps of
+  each phase in the same repetition's mission run.
 - the shadows: what each skeleton shadow (answering every State) adds to the skeleton's step, as
   a share of the real step without shadows.
 

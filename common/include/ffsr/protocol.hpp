@@ -37,8 +37,12 @@ inline bool is_hello(const wire::Header& header, const std::string& run_id) {
   return header.step == kHelloStep && header.run_id == run_id;
 }
 /// After the start, the plant says hello this often while a step waits: the orchestrator hears
-/// a living plant at least this often (docs/architecture.md, Faults).
+/// a living plant at least this often (docs/architecture.md, Faults). So does a controller that
+/// takes no part in the current step, on its own State writer.
 inline constexpr double kPlantIdleHello_s = 0.1;
+/// A controller that takes no part says hello on its Command stream every loop (10 ms) until
+/// the run has started, and then every this many seconds (ffsr-controller).
+inline constexpr double kControllerIdleHello_s = 0.1;
 
 /// Why a sample header is not acceptable for `expected_step`, or nullopt if it is.
 std::optional<std::string> check_header(const wire::Header& header, const std::string& run_id, uint32_t epoch,
