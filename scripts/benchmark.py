@@ -23,7 +23,8 @@ In one run, interleaved so that all of them see the same machine load:
       factors;
   scaling: the default scenario with 1, 2, 4, 8 more controllers of its first one's kind in shadow
       (generated variants), and a 3- and a 7-link arm (generated from configs/pd_reach.json).
-Every process's FFSR_TRACE step trace says where a step's time goes.
+Every process's FFSR_TRACE step trace says where a step's time goes: each (m) and (m') run is made
+twice, traced for that and untraced for its rate (the traces cost the step several per cent).
 One table gives every target ratio with its measured value (median and every repetition).
 The lockstep overhead per step is 1/(m) - 1/(a), reported as a multiple of (b).
 Writes docs/performance.md. Usage: scripts/benchmark.py [--bin build/bin] [--scenario S] [--reps N] [--quick]
@@ -340,7 +341,11 @@ def main():
             cpu_use[flag].append(cpu_per_step(trace))
             law_cpu[flag].append({f[:-len(".csv")]: law_cpu_us(trace, f[:-len(".csv")]) for f in os.listdir(trace)
                                   if f.startswith("controller_") and f.endswith(".csv") and not f.endswith(".cpu.csv")})
-            rates.append(s["steps"] / s["wall_time_s"])
+            # The rate from the same run without the traces, which cost the step several per cent.
+            su = run_summary(a.bin, a.scenario, out + "_untraced", env, [flag] if flag else [])
+            if su["state_log_sha256"] != s["state_log_sha256"]:
+                sys.exit("the untraced run's state log differs from the traced one's")
+            rates.append(su["steps"] / su["wall_time_s"])
             if flag and s["state_log_sha256"] != sha_default:
                 sys.exit("the --pin-cpus run's state log differs from the default run's")
             sha_default = s["state_log_sha256"]
@@ -684,7 +689,7 @@ QoS and samples, each process answering at once; no control law, no checks, no r
 |---|---|---|
 {row("(a0) the bare integration: Simbody's integrator stepping under the same torques, no State filled (`ffsr-plant --replay --bare`)", [1e6 / x for x in bare], 1e6 / statistics.median(bare))}
 {scaling_rows}
-{row("(m) scenario as separate processes over DDS (`ffsr run`)", multi, m)}
+{row("(m) scenario as separate processes over DDS (`ffsr run`; untraced, as every rate here: a traced twin of each run gives the tables below)", multi, m)}
 {row("(m') the same with `ffsr run --pin-cpus` (plant alone on one core; controllers and a nice-19 orchestrator on the other)", pinned, mp)}
 {row("(a) Simbody plant alone, no middleware, same torques (`ffsr-plant --replay`)", alone, pa)}
 | (c) the plant alone as (a), pinned to CPU 0: other CPUs idle / a `ddsperf` ping-pong on CPU 1 | {quiet_us:.0f} / {beside_us:.0f} us/step | {beside_reps} |
