@@ -185,12 +185,6 @@ uint16_t McapWriter::add_channel(uint16_t schema_id, const std::string& topic, c
 void McapWriter::message(uint16_t channel_id, uint64_t log_time_ns, uint64_t publish_time_ns, const std::string& data) {
   if (closed_ || file_.failed()) return;  // a failed file takes no more rows: nothing to compress for it
   uint64_t& count = channel_count_[channel_id];
-  std::string b;
-  u16(b, channel_id);
-  u32(b, static_cast<uint32_t>(count++));
-  u64(b, log_time_ns);
-  u64(b, publish_time_ns);
-  b += data;  // the rest of the record
   if (chunk_.records.empty()) {
     chunk_.opened = std::chrono::steady_clock::now();
     chunk_.start_time = chunk_.end_time = log_time_ns;
@@ -198,7 +192,16 @@ void McapWriter::message(uint16_t channel_id, uint64_t log_time_ns, uint64_t pub
   std::string& index = chunk_.index[channel_id];
   u64(index, log_time_ns);
   u64(index, chunk_.records.size());
-  chunk_.records += framed(kMessage, b);
+  // Framed in place, as framed(kMessage, body) would: the opcode, the body's length, the body
+  // (channel, sequence, the two times, then the data), with no temporary copy of the data.
+  std::string& r = chunk_.records;
+  u8(r, kMessage);
+  u64(r, 2 + 4 + 8 + 8 + data.size());
+  u16(r, channel_id);
+  u32(r, static_cast<uint32_t>(count++));
+  u64(r, log_time_ns);
+  u64(r, publish_time_ns);
+  r += data;
   chunk_.start_time = std::min(chunk_.start_time, log_time_ns);
   chunk_.end_time = std::max(chunk_.end_time, log_time_ns);
   if (message_count_ == 0 || log_time_ns < first_time_) first_time_ = log_time_ns;

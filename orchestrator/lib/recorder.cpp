@@ -38,12 +38,26 @@ std::unique_ptr<RowFile> open_file(const std::string& path) {
   return f;
 }
 
-/// Shortest text that reads back as exactly v (std::to_chars; several times faster than %.17g).
+/// ",v" in the shortest text that reads back as exactly v (std::to_chars; several times faster
+/// than %.17g).
 void num(std::string& out, double v) {
   char buf[40];
   buf[0] = ',';
   const auto end = std::to_chars(buf + 1, buf + sizeof buf, v).ptr;
   out.append(buf, end);
+}
+
+/// v as a JSON number, shortest and exact, with ".0" when it reads as an integer (as
+/// nlohmann::json writes a double); null when not finite.
+void json_number(std::string& out, double v) {
+  if (!std::isfinite(v)) {
+    out += "null";
+    return;
+  }
+  char buf[40];
+  const auto end = std::to_chars(buf, buf + sizeof buf, v).ptr;
+  out.append(buf, end);
+  if (std::find_if(buf, end, [](char c) { return c == '.' || c == 'e'; }) == end) out += ".0";
 }
 
 /// "t,step," at the start of a row.
@@ -474,10 +488,23 @@ void Recorder::write_command(const wire::CommandMsg& command, const std::string&
     for (double v : ch.values) num(r, v);
     r += "\n";
     commands_->append(r);
-    nlohmann::json m = {{"step", command.header.step}, {"controller", command.header.writer_id}, {"role", role},
-                        {"channel", ch.channel}, {"values", ch.values}};
+    if (!mcap_) continue;
+    // {step, controller, role, channel, values} as JSON, written directly (nlohmann::json cost
+    // the recorder more than the rest of the row), keys in nlohmann's sorted order.
+    std::string m = "{\"channel\":";
+    append_json_string(m, ch.channel);
+    m += ",\"controller\":";
+    append_json_string(m, command.header.writer_id);
+    m += ",\"role\":";
+    append_json_string(m, role);
+    m += ",\"step\":" + std::to_string(command.header.step) + ",\"values\":[";
+    for (size_t i = 0; i < ch.values.size(); ++i) {
+      if (i) m += ',';
+      json_number(m, ch.values[i]);
+    }
+    m += "]}";
     const uint64_t t = log_time_ns(t_s);
-    if (mcap_) mcap_->message(mcap_commands_, t, t, m.dump());
+    mcap_->message(mcap_commands_, t, t, m);
   }
 }
 

@@ -82,6 +82,10 @@ def check_recording(name, scenario, *extra, rid=None):
             and sc["compared"] == len(rows) * len(names),
             "%s: every state message, decoded by Foxglove's omgidl MessageReader, equals its state.csv row in every "
             "column, exactly (%d values)" % (name, sc["compared"]), sc)
+    cc = m["command_check"]
+    h.check(cc["messages"] == cc["rows"] == expected["/ffsr/commands"] and cc["mismatches"] == 0,
+            "%s: every command message (JSON) equals its commands.csv row: step, controller, role, channel and every "
+            "value, exactly (%d rows)" % (name, cc["rows"]), cc)
     chunks, st = summary["chunks"], summary["statistics"]
     biggest = max((c["uncompressed"] for c in chunks), default=0)
     h.check(chunks and all(c["compression"] == "zstd" for c in chunks) and st["chunks"] == len(chunks)

@@ -7,7 +7,8 @@
 // are CDR under the wire's IDL (omgidl): each is decoded as Foxglove decodes it
 // (@foxglove/omgidl-parser's parseIDL, @foxglove/omgidl-serialization's MessageReader) and, given
 // STATE.csv, compared with its row value by value (exact: the CSV's shortest round-trip text
-// reads back as the very double); every other message is JSON.
+// reads back as the very double), and so is every /ffsr/commands message with its row of
+// commands.csv beside it; every other message is JSON.
 // Usage: node mcap_check.mjs RUN.mcap [SEEK_NS [STATE.csv]]
 //        node mcap_check.mjs --same-states A.mcap B.mcap   (the state messages byte by byte)
 // (NODE_PATH must hold @mcap/core, @foxglove/wasm-zstd and the two omgidl packages)
@@ -224,7 +225,7 @@ if (indexed) {
 const stream = new McapStreamReader({ validateCrcs: true, decompressHandlers });
 stream.append(bytes);
 const topics = new Map(), schemas = new Map(), readers = new Map();  // readers: per CDR channel
-const decoded_states = [];
+const decoded_states = [], decoded_commands = [];
 let bad_cdr = 0, state_encoding = null;
 const counts = {};
 const first = {}, last = {};
@@ -254,11 +255,31 @@ for (let r; (r = stream.nextRecord()); ) {
     m = topic === "/ffsr/state" ? state_columns(m) : {};  // first/last: as the CSV names them
   } else {
     try { m = JSON.parse(new TextDecoder().decode(r.data)); } catch { bad_json++; continue; }
+    if (topic === "/ffsr/commands") decoded_commands.push(m);
   }
   m.log_time_ns = Number(r.logTime);
   if (!(topic in first)) first[topic] = m;
   last[topic] = m;
 }
 const state_check = process.argv[4] ? check_states(decoded_states, process.argv[4]) : null;
+const command_check = process.argv[4] ? check_commands(decoded_commands, process.argv[4].replace(/state\.csv$/, "commands.csv")) : null;
 console.log(JSON.stringify({ summary, indexed_error, read_indexed, read_seek, records, done: stream.done(), footer, counts, bad_json, bad_cdr,
-                             sequence_ok, first, last, state_encoding, state_check }));
+                             sequence_ok, first, last, state_encoding, state_check, command_check }));
+
+// The /ffsr/commands messages (JSON) against commands.csv beside STATE.csv, row by row in order:
+// step, controller, role, channel and every value, exactly (the CSV's shortest round-trip text).
+function check_commands(messages, csv) {
+  const rows = readFileSync(csv, "utf8").split("\n").slice(1).filter((line) => line.length > 0);
+  let mismatches = 0;
+  const first_mismatch = [];
+  rows.forEach((line, i) => {
+    const cells = line.split(","), m = messages[i];
+    const ok = m && m.step === Number(cells[1]) && m.controller === cells[2] && m.role === cells[3] && m.channel === cells[4] &&
+      Array.isArray(m.values) && m.values.length === cells.length - 5 && m.values.every((v, j) => v === Number(cells[5 + j]));
+    if (!ok) {
+      mismatches++;
+      if (first_mismatch.length < 2) first_mismatch.push({ row: line, message: m ?? null });
+    }
+  });
+  return { messages: messages.length, rows: rows.length, mismatches, first_mismatch };
+}
