@@ -210,9 +210,9 @@ void PlantNode::publish_state() {
   // (the step waits for their commands), then the shadows, then the orchestrator (its grant is
   // needed only once the step is integrated).
   const double now = wall_seconds();
-  for (const bool active : {true, false})
+  for (const bool active_pass : {true, false})
     for (auto& to : to_controllers_)
-      if (active ? is_active(assignment_, to.id) : takes_part(assignment_, to.id) && !is_active(assignment_, to.id)) {
+      if (takes_part(assignment_, to.id) && is_active(assignment_, to.id) == active_pass) {
         to.writer->write(msg);
         to.last_write_s = now;
       }
@@ -249,14 +249,15 @@ void PlantNode::say_hello_if_idle(double now) {
   if (options_.mute_hello) return;
   wire::StateMsg hello;
   hello.header = hello_header(options_.run_id, kPlantId);
-  for (auto& to : to_controllers_)
-    if (step_ < 0 || now - to.last_write_s >= kPlantIdleHello_s) {
-      to.writer->write(hello);
-      to.last_write_s = now;
-    }
-  if (step_ >= 0 && now - last_state_s_ < kPlantIdleHello_s) return;
-  state_writer_.write(hello);
-  last_state_s_ = now;
+  // The same rule for every State writer: before the start, or when it has written nothing for
+  // kPlantIdleHello_s.
+  auto hello_if_due = [&](wire::Writer<wire::StateMsg>& writer, double& last_write_s) {
+    if (step_ >= 0 && now - last_write_s < kPlantIdleHello_s) return;
+    writer.write(hello);
+    last_write_s = now;
+  };
+  for (auto& to : to_controllers_) hello_if_due(*to.writer, to.last_write_s);
+  hello_if_due(state_writer_, last_state_s_);
 }
 
 /// The orchestrator sees the commands it received, not those the plant received: a controller

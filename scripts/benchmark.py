@@ -315,10 +315,12 @@ def main():
     arm_alone, arm_multi = {n: [] for n in arm_links}, {n: [] for n in arm_links}  # us per step
     mission = os.path.join(ROOT, "configs", "ch5_mission.json")
     mission_spec = json.load(open(mission))
-    mission_kinds = {}  # (active, shadow) counts -> the first phase of that kind
-    for i in range(len(mission_spec["phases"])):
+    mission_kind = {}  # phase name -> its kind: (active, shadow) counts
+    mission_kinds = {}  # kind -> the first phase of that kind
+    for i, ph in enumerate(mission_spec["phases"]):
         act, sha = phase_parts(mission, i)
-        mission_kinds.setdefault((len(act), len(sha)), i)
+        mission_kind[ph["name"]] = (len(act), len(sha))
+        mission_kinds.setdefault(mission_kind[ph["name"]], i)
     mission_active, mission_shadow = phase_parts(mission)
     skel_shadow = {k: [] for k in shadow_counts}
     variants = {k: shadow_variant(a.scenario, k, os.path.join(work, "shadow%d.json" % k)) for k in shadow_counts}
@@ -405,19 +407,16 @@ def main():
         skel_default.append(skeleton(a.bin, a.scenario, env, True, pinned=False))
         for k in shadow_counts:
             skel_shadow[k].append(skeleton(a.bin, a.scenario, env, True, pinned=False, shadows=k))
-        periods = {}
+        periods = {}  # kind -> this repetition's skeleton period
         for kind, i in mission_kinds.items():
             sk = skeleton(a.bin, mission, env, True, pinned=False, whole_phase=True, phase=i)
             skel_mission.setdefault(kind, []).append(sk)
-            periods[mission_spec["phases"][i]["name"]] = sk["period_us"]
+            periods[kind] = sk["period_us"]
         # Each phase of this repetition's mission run at the period of the skeleton of its kind.
         weighted = steps = 0
         for ph in sm["phases"]:
-            i = next(j for j, p in enumerate(mission_spec["phases"]) if p["name"] == ph["name"])
-            act, sha = phase_parts(mission, i)
-            kind_phase = mission_spec["phases"][mission_kinds[(len(act), len(sha))]]["name"]
             n = ph["last_step"] - ph["first_step"] + 1
-            weighted += n * periods[kind_phase]
+            weighted += n * periods[mission_kind[ph["name"]]]
             steps += n
         mission_bound.append(1e6 * mission_spec["dt_s"] / (weighted / steps))
         w = sh([os.path.join(a.bin, "ffsr-wire-bench"), "--scenario", a.scenario], env=env)
