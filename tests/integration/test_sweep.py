@@ -30,6 +30,12 @@ def rows(folder):
         return list(csv.DictReader(f))
 
 
+def records_in(folder):
+    # A variant's record is NNNN.json; a kill can land while one is being written, which leaves its
+    # NNNN.json.tmp (not a record: --resume runs that variant again and the rename replaces it).
+    return sorted(f for f in os.listdir(folder) if f.endswith(".json")) if os.path.isdir(folder) else []
+
+
 def record(folder):
     with open(os.path.join(folder, "sweep.json")) as f:
         return json.load(f)
@@ -135,11 +141,11 @@ p = subprocess.Popen([FFSR, "sweep", mc, "--out", cut, "--no-plot", "--quiet"], 
                      stderr=subprocess.PIPE, text=True)
 until = time.time() + 300
 results = os.path.join(cut, "results")
-while time.time() < until and p.poll() is None and (not os.path.isdir(results) or len(os.listdir(results)) < 15):
+while time.time() < until and p.poll() is None and len(records_in(results)) < 15:
     time.sleep(0.01)
 p.send_signal(signal.SIGKILL)
 p.communicate(timeout=60)
-recorded = len(os.listdir(results))
+recorded = len(records_in(results))
 h.check(15 <= recorded < 40, "the sweep was killed midway (%d of 40 recorded)" % recorded)
 leftover = time.time() + 30
 while sweep_processes(cut) and time.time() < leftover:
@@ -149,6 +155,8 @@ r = h.ffsr("sweep", mc, "--out", cut, "--resume", "--no-plot", timeout=600)
 h.check(r.returncode == 0 and "(%d to run, the rest recorded)" % (40 - recorded) in r.stdout,
         "--resume runs only the %d missing variants" % (40 - recorded), r.stdout + r.stderr[-1000:])
 h.check(record(cut)["sessions"][-1]["variants_run"] == 40 - recorded, "the resumed session's record says so too")
+h.check(sorted(os.listdir(results)) == ["%04d.json" % i for i in range(40)], "after the resume results/ holds the 40 records and nothing else",
+        sorted(os.listdir(results)))
 with open(os.path.join(whole, "sweep.csv")) as a, open(os.path.join(cut, "sweep.csv")) as b:
     h.check(a.read() == b.read(), "the resumed sweep.csv is the uninterrupted one, byte for byte")
 r = h.ffsr("sweep", mc, "--out", cut, timeout=60)
