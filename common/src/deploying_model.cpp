@@ -3,17 +3,9 @@
 #include <cmath>
 
 #include "ffsr/deploying.hpp"
+#include "ffsr/small_math.hpp"
 
 namespace ffsr::deploying {
-
-namespace {
-Eigen::Matrix3d skew(const Eigen::Vector3d& x) {
-  Eigen::Matrix3d S;
-  S << 0, -x.z(), x.y(), x.z(), 0, -x.x(), -x.y(), x.x(), 0;
-  return S;
-}
-double sgn(double x) { return x > 0 ? 1.0 : (x < 0 ? -1.0 : 0.0); }
-}  // namespace
 
 // ---------------------------------------------------------------------------------------
 // Kinematics

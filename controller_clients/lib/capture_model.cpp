@@ -14,12 +14,6 @@ Eigen::Matrix3d axis_rotation(const Eigen::Vector3d& axis, double angle) {
 
 }  // namespace
 
-Eigen::Matrix3d skew(const Eigen::Vector3d& v) {
-  Eigen::Matrix3d S;
-  S << 0, -v.z(), v.y(), v.z(), 0, -v.x(), -v.y(), v.x(), 0;
-  return S;
-}
-
 Eigen::Vector3d to_eigen(const std::array<double, 3>& a) { return Eigen::Vector3d(a[0], a[1], a[2]); }
 
 Eigen::Matrix3d rotation_from_quaternion(const std::array<double, 4>& q) {

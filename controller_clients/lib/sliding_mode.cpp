@@ -8,8 +8,6 @@
 
 namespace ffsr::smc {
 
-double sgn(double x) { return x > 0 ? 1.0 : (x < 0 ? -1.0 : 0.0); }
-
 // (4.25), seed L4700-4708.
 double sat(double sigma, double epsilon) {
   if (std::abs(sigma) > epsilon) return sgn(sigma);

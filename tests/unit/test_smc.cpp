@@ -247,7 +247,9 @@ TEST(Avsc, RunsReachingThenConvergenceThenConstrainedWithoutOvershoot) {
         M0 = ch.gain();
       }
     }
-    if (k < 5) EXPECT_EQ(v, -0.2) << "Phase I is the bang-bang -M_max sgn(sigma_bar) (4.53)";
+    if (k < 5) {
+      EXPECT_EQ(v, -0.2) << "Phase I is the bang-bang -M_max sgn(sigma_bar) (4.53)";
+    }
     worst_overshoot = std::max(worst_overshoot, -plant.e1);
     plant.advance(v);
   }
@@ -445,7 +447,9 @@ TEST(TaskSpace, IndirectJointReferenceReproducesTheEndEffectorPath) {
   PlantModel plant(s);
   auto law = make_controller(s, s.controllers[0]);
   const PlantSnapshot snap = plant.snapshot();
-  RobotModel model = make_robot_model(s.robot, ModelOptions{true});
+  ModelOptions options;
+  options.wheel_mass_in_cm = true;
+  RobotModel model = make_robot_model(s.robot, options);
   RobotWorkspace ws(model);
   const Eigen::Vector3d P0(snap.end_effector_position_m.data());
   const Eigen::Vector3d goal(-1.4, -0.9, 0.45);
@@ -588,7 +592,9 @@ TEST(SlidingMode, ControllerStepDoesNotAllocateAfterWarmUp) {
       law->compute(ControllerInput{k, k * s.dt_s, "p", &snap}, out);
       fill_command(cmd, run_id, id, k, k * 1000, out);
       g_counting = false;
-      if (k >= 2) EXPECT_EQ(g_allocations.load(), 0) << type << " step " << k;
+      if (k >= 2) {
+        EXPECT_EQ(g_allocations.load(), 0) << type << " step " << k;
+      }
     }
     EXPECT_EQ(cmd.header.run_id, run_id);
     EXPECT_EQ(cmd.header.writer_id, id);

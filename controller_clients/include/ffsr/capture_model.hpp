@@ -21,6 +21,7 @@
 
 #include "ffsr/plant_state.hpp"
 #include "ffsr/scenario.hpp"
+#include "ffsr/small_math.hpp"
 
 namespace ffsr::capture {
 
@@ -93,7 +94,7 @@ Eigen::VectorXd forward_dynamics(const FloatingBaseData& data, const Eigen::Vect
 // Small rotation helpers shared by the Chapter 5 controllers
 // ---------------------------------------------------------------------------------------
 
-Eigen::Matrix3d skew(const Eigen::Vector3d& v);
+using ffsr::skew;  // the cross-product matrix (ffsr/small_math.hpp)
 /// Unit quaternion w, x, y, z (need not be normalised) -> rotation matrix.
 Eigen::Matrix3d rotation_from_quaternion(const std::array<double, 4>& q_wxyz);
 /// The rotation vector e with exp([e]) = R (|e| <= pi).

@@ -23,6 +23,7 @@
 #include "ffsr/plant_state.hpp"
 #include "ffsr/robot_model.hpp"
 #include "ffsr/scenario.hpp"
+#include "ffsr/small_math.hpp"
 
 namespace ffsr::smc {
 
@@ -30,8 +31,7 @@ namespace ffsr::smc {
 // Channel laws
 // ---------------------------------------------------------------------------------------
 
-/// -1, 0 or +1.
-double sgn(double x);
+using ffsr::sgn;  // -1, 0 or +1 (ffsr/small_math.hpp)
 
 /// Boundary-layer saturation (4.25), seed L4700-4708: sgn(sigma) outside |sigma| <= epsilon,
 /// sigma/epsilon inside. (The thesis prints "sigma > eps_r"; the absolute value is intended.)
