@@ -382,8 +382,32 @@ int run_bridge(const Args& args) {
   int64_t backfill_to = backfill > 0 ? -1 : -2;  // -1: not yet joined, -2: done (or none)
   double backfill_until_s = 0;
   std::vector<wire::StateMsg> held;  // live states while the backfill waits for state.csv
-  wire::Assignment assignment;
   auto share = [](std::string s) { return std::make_shared<const std::string>(std::move(s)); };
+  // A command's role comes from its own step's State. The plant writes State{k} to the
+  // controllers before the observers, so a fast controller's Command{k} can come before
+  // State{k}: it waits here for it (for at most kEarlyKept commands, or the run's end).
+  observe::AssignmentHistory assignments;
+  int64_t last_state_step = -1;
+  std::vector<wire::CommandMsg> early;
+  constexpr size_t kEarlyKept = 256;
+  auto publish_command = [&](const wire::CommandMsg& c) {
+    const wire::Assignment& assignment = assignments.at(c.header.step);
+    for (const auto& r : observe::command_records(c, assignment)) bridge.publish(command_ch, c.header.t_ns, share(r.dump()));
+    if (c.diagnostics.empty()) return;
+    std::vector<std::string> diag_units;
+    const nlohmann::ordered_json d = observe::diagnostics_record(c, assignment, &diag_units);
+    auto ch = diagnostics_ch.find(c.header.writer_id);
+    if (ch == diagnostics_ch.end()) {
+      std::vector<std::string> diag_names, all_units = {"s", "1", "name"};
+      for (const auto& [k, v] : d.items()) diag_names.push_back(k);
+      all_units.insert(all_units.end(), diag_units.begin(), diag_units.end());
+      const std::string title = "ffsr.Diagnostics." + c.header.writer_id;
+      ch = diagnostics_ch.emplace(c.header.writer_id, bridge.add_channel("/ffsr/diagnostics/" + c.header.writer_id, title,
+                                                                         row_schema(title, diag_names, all_units, {"role"})))
+               .first;
+    }
+    bridge.publish(ch->second, c.header.t_ns, share(d.dump()));
+  };
   while (!g_stop_requested && !observer.over(1.0)) {
     observe::RunObserver::Batch b = observer.wait(0.1);
     if (backfill_to == -1 && !b.states.empty()) {
@@ -409,7 +433,8 @@ int run_bridge(const Args& args) {
     }
     for (const auto& s : b.states) {
       gaps.add(s.header.step);
-      assignment = s.assignment;
+      assignments.add(s.header.step, s.assignment);
+      last_state_step = std::max(last_state_step, s.header.step);
       bridge.time(s.header.t_ns);
       bridge.publish(state_ch, s.header.t_ns, share(observe::state_json(names, s)));
       const double now = wall_seconds();
@@ -419,25 +444,17 @@ int run_bridge(const Args& args) {
         bridge.publish(scene_ch, s.header.t_ns, share(scene_update(s)));
       }
     }
-    for (const auto& c : b.commands) {
-      for (const auto& r : observe::command_records(c, assignment)) bridge.publish(command_ch, c.header.t_ns, share(r.dump()));
-      if (c.diagnostics.empty()) continue;
-      std::vector<std::string> diag_units;
-      const nlohmann::ordered_json d = observe::diagnostics_record(c, assignment, &diag_units);
-      auto ch = diagnostics_ch.find(c.header.writer_id);
-      if (ch == diagnostics_ch.end()) {
-        std::vector<std::string> diag_names, all_units = {"s", "1", "name"};
-        for (const auto& [k, v] : d.items()) diag_names.push_back(k);
-        all_units.insert(all_units.end(), diag_units.begin(), diag_units.end());
-        const std::string title = "ffsr.Diagnostics." + c.header.writer_id;
-        ch = diagnostics_ch.emplace(c.header.writer_id, bridge.add_channel("/ffsr/diagnostics/" + c.header.writer_id, title,
-                                                                           row_schema(title, diag_names, all_units, {"role"})))
-                 .first;
-      }
-      bridge.publish(ch->second, c.header.t_ns, share(d.dump()));
+    std::vector<wire::CommandMsg> commands = std::move(early);
+    early.clear();
+    commands.insert(commands.end(), std::make_move_iterator(b.commands.begin()), std::make_move_iterator(b.commands.end()));
+    const bool over = observer.over(0.0);
+    for (auto& c : commands) {
+      if (c.header.step > last_state_step && !over && early.size() < kEarlyKept) early.push_back(std::move(c));
+      else publish_command(c);
     }
     for (const auto& e : b.events) bridge.publish(event_ch, e.header.t_ns, share(observe::event_record(e).dump()));
   }
+  for (const auto& c : early) publish_command(c);
   json s = bridge.stop();
   s["run_id"] = run.run_id;
   s["states_received"] = gaps.received;

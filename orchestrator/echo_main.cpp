@@ -124,7 +124,7 @@ int run_echo(const Args& args) {
   // plant publishes it only once every active command of step k is in, so by then the step's
   // commands are all here, and they are printed in step order. (A command older than the first
   // state seen, of a late joiner, takes that first state's assignment.)
-  std::map<int64_t, wire::Assignment> assignments;  // the recent states' assignments, by step
+  observe::AssignmentHistory assignments;
   int64_t last_state_step = -1;
   std::vector<wire::CommandMsg> held;
   bool diagnostics_checked = false;
@@ -144,9 +144,8 @@ int run_echo(const Args& args) {
   while (!g_stop_requested && !enough() && !observer.over(1.0)) {
     observe::RunObserver::Batch b = observer.wait(0.1);
     for (const auto& s : b.states) {
-      assignments[s.header.step] = s.assignment;
+      assignments.add(s.header.step, s.assignment);
       last_state_step = std::max(last_state_step, s.header.step);
-      while (assignments.size() > 4096) assignments.erase(assignments.begin());
       if (topic != "state" || enough()) continue;
       state_gaps.add(s.header.step);
       const std::string text = observe::state_json(names, s);
@@ -162,9 +161,9 @@ int run_echo(const Args& args) {
     // command for it, or, failing that, once State{k+3} is in.
     auto complete = [&](int64_t step) {
       if (over || step < last_state_step - 2) return true;
-      const auto a = assignments.find(step);
-      if (a == assignments.end() || step >= last_state_step) return false;
-      for (const auto& ch : a->second) {
+      const wire::Assignment* a = assignments.exactly(step);
+      if (!a || step >= last_state_step) return false;
+      for (const auto& ch : *a) {
         std::vector<std::string> who = ch.shadows;
         if (ch.active.rfind("$", 0) != 0) who.push_back(ch.active);
         for (const auto& id : who)
@@ -185,10 +184,7 @@ int run_echo(const Args& args) {
     if (topic == "commands" || topic == "diagnostics")
       for (const auto& c : ready) {
         if (enough()) continue;
-        auto found = assignments.upper_bound(c.header.step);  // the state of step c, or the last before it
-        const wire::Assignment assignment = assignments.empty()            ? wire::Assignment{}
-                                            : found == assignments.begin() ? found->second
-                                                                           : std::prev(found)->second;
+        const wire::Assignment& assignment = assignments.at(c.header.step);
         if (topic == "commands") {
           if (!controller.empty() && c.header.writer_id != controller) continue;
           for (const auto& r : observe::command_records(c, assignment)) {

@@ -92,6 +92,23 @@ bool state_rows(const std::string& folder, int64_t first, int64_t end, std::vect
   return last >= end - 1;
 }
 
+void AssignmentHistory::add(int64_t step, const wire::Assignment& assignment) {
+  by_step_[step] = assignment;
+  while (by_step_.size() > kKept) by_step_.erase(by_step_.begin());
+}
+
+const wire::Assignment& AssignmentHistory::at(int64_t step) const {
+  static const wire::Assignment none;
+  if (by_step_.empty()) return none;
+  auto found = by_step_.upper_bound(step);
+  return found == by_step_.begin() ? found->second : std::prev(found)->second;
+}
+
+const wire::Assignment* AssignmentHistory::exactly(int64_t step) const {
+  auto found = by_step_.find(step);
+  return found == by_step_.end() ? nullptr : &found->second;
+}
+
 std::string command_role(const wire::Assignment& assignment, const std::string& channel, const std::string& controller) {
   for (const auto& a : assignment) {
     if (a.channel != channel) continue;

@@ -6,6 +6,7 @@
 
 #include <condition_variable>
 #include <functional>
+#include <map>
 #include <stdexcept>
 #include <mutex>
 #include <string>
@@ -52,7 +53,24 @@ std::string row_json(const std::vector<std::string>& names, const std::string& r
 /// has not written step end - 1 yet (it flushes every 0.2 s).
 bool state_rows(const std::string& folder, int64_t first, int64_t end, std::vector<std::string>& rows);
 
-/// What the run's last State says a controller's command is: "active", "shadow" or "unapplied".
+/// The channel assignments of the recent States, by step: a command for step k answers State{k},
+/// so its role comes from State{k}'s assignment, not from the latest State's (they differ at a
+/// phase change or a swap).
+class AssignmentHistory {
+ public:
+  void add(int64_t step, const wire::Assignment& assignment);
+  /// State{step}'s assignment, or the last one before it; one older than every State kept (a
+  /// late joiner's) takes the oldest kept. Empty before any State.
+  const wire::Assignment& at(int64_t step) const;
+  /// State{step}'s own, if it is kept.
+  const wire::Assignment* exactly(int64_t step) const;
+
+ private:
+  static constexpr size_t kKept = 4096;
+  std::map<int64_t, wire::Assignment> by_step_;
+};
+
+/// What a State's assignment says a controller's command is: "active", "shadow" or "unapplied".
 std::string command_role(const wire::Assignment& assignment, const std::string& channel, const std::string& controller);
 /// The commands of one CommandMsg, one object per channel: step, t_s, controller, role, channel, values.
 std::vector<nlohmann::ordered_json> command_records(const wire::CommandMsg& c, const wire::Assignment& assignment);

@@ -31,7 +31,7 @@ h.check(code == 0 and ref and ref["end_reason"] == "completed", "the reference r
 out = os.path.join(d, "run")
 run, rid = h.start_run(SCENARIO, out, "--paused", tag="bridge")
 h.wait_until_paused(rid, timeout=120)
-QUEUE_BYTES = 65536
+QUEUE_BYTES = 262144  # the stalled client overruns it at once; the reading one, with /ffsr/commands too, never
 bridge = subprocess.Popen([os.path.join(h.BIN, "ffsr-bridge"), "--run", rid, "--port", "0", "--queue-bytes", str(QUEUE_BYTES)], env=h.ENV,
                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 first = bridge.stdout.readline()
@@ -41,7 +41,7 @@ if not m:
     h.done()
 received = os.path.join(d, "client.jsonl")
 client = subprocess.Popen(["node", CLIENT, "ws://127.0.0.1:%s" % m.group(1), received, "/ffsr/state", "/tf", "/scene",
-                           "/ffsr/events"], env=dict(h.ENV, NODE_PATH=NODE_PATH), stdout=subprocess.PIPE,
+                           "/ffsr/events", "/ffsr/commands"], env=dict(h.ENV, NODE_PATH=NODE_PATH), stdout=subprocess.PIPE,
                           stderr=subprocess.STDOUT, text=True)
 
 
@@ -81,7 +81,7 @@ def client_lines():
 
 
 until = time.time() + 60
-while time.time() < until and sum(1 for x in client_lines() if x.get("event") == "subscribed") < 4:
+while time.time() < until and sum(1 for x in client_lines() if x.get("event") == "subscribed") < 5:
     time.sleep(0.1)
 stalled = stalled_client(int(m.group(1)))
 time.sleep(1.0)  # the subscribe requests reach the bridge
@@ -148,6 +148,23 @@ h.check(scene and {e["id"] for e in scene[-1]["entities"]} >= {"base", "end_effe
         "/scene delivered %d SceneUpdates (a cube for the base, a sphere for the end-effector)" % len(scene))
 h.check(last_tf and abs(last_tf["translation"]["x"] - rows[-1]["base_x"]) < 1.0,
         "the last base transform is where state.csv has the base")
+# A command's role is its own step's (commands.csv, from State{k}'s assignment), also across the
+# mission's phase changes, where the next State's assignment differs.
+with open(os.path.join(out, "commands.csv")) as f:
+    recorded = {(int(r[1]), r[2], r[4]): r[3] for r in (line.rstrip("\n").split(",") for line in list(f)[1:])}
+sent = [x["data"] for x in messages("/ffsr/commands")]
+key = lambda c: (c["step"], c["controller"], c["channel"])
+# The answers to the run's last State: live they are the assignment's roles, the record calls
+# them "unapplied" (the run ended there, nothing applied them).
+wrong = [key(c) + (c["role"],) for c in sent
+         if key(c) in recorded and c["step"] < len(rows) - 1 and recorded[key(c)] != c["role"]]
+# Not in the record: a shadow's last few answers, come after the orchestrator had ended the run.
+unrecorded = sorted({c["step"] for c in sent if key(c) not in recorded})
+h.check(all(k >= len(rows) - 10 for k in unrecorded), "the bridge sent no command the record lacks, but at the very end", unrecorded[:10])
+phase_changes = [k for k in range(1, len(rows)) if rows[k]["phase"] != rows[k - 1]["phase"]]
+h.check(len(sent) > 100 and not wrong and len(phase_changes) >= 2,
+        "every /ffsr/commands message has its commands.csv role (%d messages, %d phase changes)" % (len(sent), len(phase_changes)),
+        wrong[:5])
 events = [x["data"] for x in messages("/ffsr/events")]
 h.check(any(e.get("kind") == "end" for e in events), "the run's end event came on /ffsr/events")
 h.done()
