@@ -181,7 +181,9 @@ TEST(ContactPlant, SimbodyCompliantContactPushesOnly) {
           ++pushing;
           EXPECT_LT(s.contact_normal_force_N, 0);
         }
-        if (s.contact_penetration_m < 0) EXPECT_EQ(s.contact_normal_force_N, 0.0);
+        if (s.contact_penetration_m < 0) {
+          EXPECT_EQ(s.contact_normal_force_N, 0.0);
+        }
       });
   EXPECT_GT(pushing, 50);
 }

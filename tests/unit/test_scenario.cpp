@@ -916,7 +916,7 @@ TEST(ScenarioPlant, DivergenceBoundsDefaultAndValidate) {
   EXPECT_DOUBLE_EQ(s.plant.max_joint_rate_rad_s, 3);
   EXPECT_DOUBLE_EQ(s.plant.max_wheel_speed_rad_s, 4);
   for (const char* key : {"max_base_rate_rad_s", "max_joint_rate_rad_s", "max_wheel_speed_rad_s"}) {
-    for (const json bad : {json(0), json(-1), json("10")}) {
+    for (const json& bad : {json(0), json(-1), json("10")}) {
       j = default_json();
       j["plant"][key] = bad;
       EXPECT_TRUE(RejectedAt(error_of(j), std::string("plant.") + key)) << error_of(j);
