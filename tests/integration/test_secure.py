@@ -144,9 +144,15 @@ for name, l in listeners.items():
     heard[name] = last_json(lo)
 for name in ("no credentials", "another CA"):
     h.check(heard[name].get("total") == 0, "a participant with %s receives no sample of the secure run" % name, heard[name])
+# An observer does not hold the run: its handshake with the plant may end after the first steps on
+# a busy machine (in one CI run it missed about 130 of the 1251 States, while every Grant, from the
+# orchestrator, reached it). From its match on it must get every State.
 obs = heard["observer"].get("received", {})
-h.check(obs.get("ffsr_state", 0) >= (sec["steps"] if sec else 1) and obs.get("ffsr_command", 0) > 0,
-        "the run's own observer identity does receive it (%s)" % obs)
+first, last = heard["observer"].get("first_state_step", -1), heard["observer"].get("last_state_step", -1)
+h.check(bool(sec) and first >= 0 and obs.get("ffsr_command", 0) > 0 and last == sec["steps"]
+        and heard["observer"].get("state_steps") == last - first + 1,
+        "the run's own observer identity does receive it: every State from step %d (its match) to the last, %d (%s)"
+        % (first, last, obs), heard["observer"])
 
 # ---- permissions: a controller's identity may write Commands, never Grants ----
 w = subprocess.run([ROGUE, "--run-id", h.run_id("perm"), "--attack", "writers", "--keys", keys, "--secure-identity", "joint_pd",

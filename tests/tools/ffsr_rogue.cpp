@@ -14,6 +14,7 @@
 //   --attack listen        readers on every topic of the run (State, Command, Grant, RunStatus,
 //                          Announcement, Event, ControlReply) for --listen-s seconds or until
 //                          SIGTERM; prints "listening" once they exist, then what it received
+//                          (counts per topic; the number of distinct State steps, the first, the last)
 //   --attack writers       tries to create a writer on each of --topics (comma-separated) and
 //                          prints, per topic, "ok" or the DDS error (e.g. Not Allowed By Security)
 // With --keys DIR --secure-identity NAME it joins with DDS Security as identity NAME of an
@@ -29,6 +30,7 @@
 #include <cstring>
 #include <limits>
 #include <map>
+#include <set>
 #include <string>
 #include <thread>
 #include <vector>
@@ -270,13 +272,19 @@ int main(int argc, char** argv) {
     std::printf("listening\n");
     std::fflush(stdout);
     std::map<std::string, long> received;
+    std::set<int64_t> state_steps;
     const double listen_until = now_s() + std::stod(get("listen-s", "60"));
     while (!g_stop && now_s() < listen_until) {
       for (const auto& [reader, topic] : readers) {
         void* samples[64] = {nullptr};
         dds_sample_info_t infos[64];
         const int n = dds_take(reader, samples, infos, 64, 64);
-        for (int i = 0; i < n; ++i) received[topic] += infos[i].valid_data ? 1 : 0;
+        for (int i = 0; i < n; ++i) {
+          if (!infos[i].valid_data) continue;
+          ++received[topic];
+          const int64_t step = topic == "ffsr_state" ? static_cast<const ffsr_wire_State*>(samples[i])->header.step : -1;
+          if (step >= 0) state_steps.insert(step);  // not the hellos: to show no step is missing once matched
+        }
         if (n > 0) dds_return_loan(reader, samples, n);
       }
       std::this_thread::sleep_for(std::chrono::milliseconds(5));
@@ -287,7 +295,10 @@ int main(int argc, char** argv) {
       counts += (counts.empty() ? "" : ", ") + ("\"" + topic + "\": " + std::to_string(n));
       total += n;
     }
-    std::printf("{\"received\": {%s}, \"total\": %ld}\n", counts.c_str(), total);
+    const long long first = state_steps.empty() ? -1 : *state_steps.begin();
+    const long long last = state_steps.empty() ? -1 : *state_steps.rbegin();
+    std::printf("{\"received\": {%s}, \"total\": %ld, \"state_steps\": %zu, \"first_state_step\": %lld, "
+                "\"last_state_step\": %lld}\n", counts.c_str(), total, state_steps.size(), first, last);
     std::fflush(stdout);
     dds_delete(r.participant);
     return 0;
