@@ -143,6 +143,15 @@ def read_state(out):
     return names, data
 
 
+def read_commands(out):
+    """commands.csv as a list of dicts, one per command and channel: t (float), step (int),
+    controller, role, channel (strings) and values (the row's floats; empty cells are left out)."""
+    with open(os.path.join(out, "commands.csv")) as f:
+        rows = list(csv.reader(f))
+    return [{"t": float(r[0]), "step": int(r[1]), "controller": r[2], "role": r[3], "channel": r[4],
+             "values": [float(v) for v in r[5:] if v != ""]} for r in rows[1:]]
+
+
 def momentum_drift(rows, disturbance=(0.0, 0.0, 0.1)):
     """max |L - L0 - D t| / max body |L| and max |P - P0| / max body |P| over every step of
     read_state() rows, D the constant base disturbance torque (the Chapter 5 scenarios' 0.1 N m)."""

@@ -150,8 +150,7 @@ h.check(last_tf and abs(last_tf["translation"]["x"] - rows[-1]["base_x"]) < 1.0,
         "the last base transform is where state.csv has the base")
 # A command's role is its own step's (commands.csv, from State{k}'s assignment), also across the
 # mission's phase changes, where the next State's assignment differs.
-with open(os.path.join(out, "commands.csv")) as f:
-    recorded = {(int(r[1]), r[2], r[4]): r[3] for r in (line.rstrip("\n").split(",") for line in list(f)[1:])}
+recorded = {(r["step"], r["controller"], r["channel"]): r["role"] for r in h.read_commands(out)}
 sent = [x["data"] for x in messages("/ffsr/commands")]
 key = lambda c: (c["step"], c["controller"], c["channel"])
 # The answers to the run's last State: live they are the assignment's roles, the record calls

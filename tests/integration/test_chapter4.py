@@ -246,8 +246,7 @@ for who, idle in (("csmc", "after step 99"), ("avsc", "before step 100")):
 ts_swap = settling_times(rows, s["dt_s"])
 h.check(all(x < 10 for x in ts_swap), "swap run: every channel settles after the hand-over (%s)" % fmt(ts_swap))
 rows, s, out = run("ch4_shadow_asmc")
-with open(os.path.join(out, "commands.csv")) as f:
-    shadow = [line for line in f.read().splitlines()[1:] if ",asmc,shadow," in line]
+shadow = [r for r in h.read_commands(out) if r["controller"] == "asmc" and r["role"] == "shadow"]
 h.check(len(shadow) == 2 * s["steps"], "shadow run: ASMC's commands are recorded on both channels every step (%d rows)"
         % len(shadow))
 h.check(os.path.exists(os.path.join(out, "diagnostics_asmc.csv")) and os.path.exists(os.path.join(out, "diagnostics_avsc.csv")),

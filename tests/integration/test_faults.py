@@ -2,7 +2,6 @@
 the step timeout, named, and each channel's fault policy (abort, hold, zero, failover) is
 applied; a controller that publishes non-finite torques is named as misbehaving."""
 import copy
-import csv
 import os
 import signal
 import subprocess
@@ -175,7 +174,7 @@ names, rows = h.read_state(out_dir)
 h.check(code == 0 and s and s["end_reason"] == "completed" and s["faults"] and s["faults"][0]["policy"] == "hold"
         and all(r["joint_torque_1"] == rows[300]["joint_torque_1"] for r in rows[301:]),
         "lost command, hold: the run completes and holds the joints from step 300", out[-2000:])
-roles = {(r["controller {id}"], int(r["step {1}"])): r["role {name}"] for r in csv.DictReader(open(os.path.join(out_dir, "commands.csv")))}
+roles = {(r["controller"], r["step"]): r["role"] for r in h.read_commands(out_dir)}
 h.check(roles.get(("joint_pd", 300)) == "unapplied" and roles.get(("joint_pd", 299)) == "active",
         "lost command, hold: commands.csv says joint_pd's command for step 300 was not applied, 299's was (%s, %s)"
         % (roles.get(("joint_pd", 300)), roles.get(("joint_pd", 299))))

@@ -83,12 +83,11 @@ h.check(sb["state_log_sha256"] == sa["state_log_sha256"],
         "live swap: state log identical to the scheduled run (%s)" % sb["state_log_sha256"][:16])
 names, rows = h.read_state(out_b)
 h.check([int(r["step"]) for r in rows] == list(range(sb["steps"] + 1)), "no step lost or doubled")
-with open(os.path.join(out_b, "commands.csv")) as f:
-    shadow_rows = [r.split(",") for r in f.read().splitlines()[1:] if ",joint_pd_c,shadow," in r]
+shadow_rows = [r for r in h.read_commands(out_b) if r["controller"] == "joint_pd_c" and r["role"] == "shadow"]
 # Steps 206 .. steps-1 were integrated; a shadow is never waited for, so its command for the
 # last of them may arrive after the end (and is then not recorded); one that did arrive is a
 # shadow row like the others.
-shadow_steps = [int(r[1]) for r in shadow_rows]
+shadow_steps = [r["step"] for r in shadow_rows]
 h.check(shadow_steps and shadow_steps[0] == 206 and shadow_steps == list(range(206, 206 + len(shadow_steps)))
         and sb["steps"] - 207 <= len(shadow_steps) <= sb["steps"] - 206,
         "shadow: joint_pd_c's commands are recorded for every step from 206 on (%d rows), never applied" % len(shadow_rows))

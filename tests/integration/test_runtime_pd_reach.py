@@ -50,10 +50,9 @@ joint_travel = max(abs(rows[-1]["joint_angle_%d" % i] - rows[0]["joint_angle_%d"
 h.check(wheel_peak > 0.1 and joint_travel > 0.2,
         "while the wheels (peak %.2f rad/s) and the arm (%.2f rad) move" % (wheel_peak, joint_travel))
 
-with open(os.path.join(d, "a", "commands.csv")) as f:
-    cmd_rows = [r.split(",") for r in f.read().splitlines()[1:]]
-applied = [r for r in cmd_rows if r[3] == "active"]
-h.check(len(applied) == 2 * s1["steps"] and all(r[3] in ("active", "unapplied") for r in cmd_rows),
+cmd_rows = h.read_commands(os.path.join(d, "a"))
+applied = [r for r in cmd_rows if r["role"] == "active"]
+h.check(len(applied) == 2 * s1["steps"] and all(r["role"] in ("active", "unapplied") for r in cmd_rows),
         "commands.csv: one applied row per controller per step (%d)" % len(applied))
 
 # The plant alone, replaying the torques the run applied, reproduces the run bit for bit:

@@ -12,9 +12,7 @@ the cluster cannot start FAILS this test, with the daemon and the tail of its lo
 import json
 import os
 import re
-import stat
 import subprocess
-import sys
 import time
 
 import harness as h
