@@ -31,7 +31,7 @@ h.check(code == 0 and ref and ref["end_reason"] == "completed", "the reference r
 out = os.path.join(d, "run")
 run, rid = h.start_run(SCENARIO, out, "--paused", tag="bridge")
 h.wait_until_paused(rid, timeout=120)
-QUEUE_BYTES = 262144  # the stalled client overruns it at once; the reading one, with /ffsr/commands too, never
+QUEUE_BYTES = 2097152  # the stalled client overruns it in well under a second; the reading one, with /ffsr/commands too, never
 bridge = subprocess.Popen([os.path.join(h.BIN, "ffsr-bridge"), "--run", rid, "--port", "0", "--queue-bytes", str(QUEUE_BYTES)], env=h.ENV,
                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 first = bridge.stdout.readline()
