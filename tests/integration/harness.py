@@ -211,8 +211,10 @@ def done():
 
 
 def ctl(rid, *args):
-    """`ffsr ctl ARGS --run RID`; returns (exit code, its output)."""
-    p = ffsr("ctl", *args, "--run", rid, timeout=30)
+    """`ffsr ctl ARGS --run RID`; returns (exit code, its output). It waits up to 20 s for the
+    orchestrator's answer (ctl's default is 5 s: a fresh process's discovery, and a --secure
+    run's handshakes, can take longer on a busy machine)."""
+    p = ffsr("ctl", *args, "--run", rid, "--timeout", "20", timeout=60)
     return p.returncode, (p.stdout + p.stderr).strip()
 
 

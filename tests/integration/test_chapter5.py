@@ -10,6 +10,7 @@ import csv
 import json
 import math
 import os
+import re
 import signal
 import subprocess
 import time
@@ -179,19 +180,17 @@ killed = scratch_copy(cfg("ch5_mission.json"), "mission_kill",
 outk = os.path.join(d, "mission_kill")
 p, rid = h.start_run(killed, outk, tag="kill")
 victim = None
+# The phase from the orchestrator itself (`ffsr ctl status`), not from state.csv: the recorder
+# writes at nice 19 and can trail the run by more than the capture phase lasts (about 2 s) on a
+# busy machine.
+pid = h.pid_of(outk, "capture_base", timeout=300)
 until = time.time() + 300
 while time.time() < until and p.poll() is None:
-    if h.state_rows(outk) > 0:
-        last = None
-        with open(os.path.join(outk, "state.csv")) as f:
-            for last in f:
-                pass
-        cells = last.split(",") if last else []
-        if len(cells) > 2 and cells[2] == "capture":
-            time.sleep(0.5)  # well into the capture phase
-            victim = h.pid_of(outk, "capture_base")
-            h.kill_quietly(victim, signal.SIGKILL)
-            break
+    code, msg = h.ctl(rid, "status")
+    if code == 0 and re.search(r", phase capture,", msg):
+        victim = pid
+        h.kill_quietly(victim, signal.SIGKILL)
+        break
     time.sleep(0.05)
 stdout, stderr = p.communicate(timeout=300)
 sk = h.read_summary(outk)

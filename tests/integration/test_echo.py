@@ -1,5 +1,5 @@
-"""ffsr-echo, `ros2 topic echo` for a run: joined late to a running pd_reach run (once state.csv
-has rows), it prints valid JSON lines whose steps increase and equal state.csv for those steps,
+"""ffsr-echo, `ros2 topic echo` for a run: joined late to a pd_reach run (paused at step 20, then
+stepped until every echo has printed, then resumed), it prints valid JSON lines whose steps increase and equal state.csv for those steps,
 and says at the end how many it printed and missed; --fields filters (JSON and table); --count
 stops it; the commands topic gives one line per command and channel; an unknown field is an
 error naming it and the valid ones (exit status 2); and the run's state log is the one of the same
@@ -8,6 +8,7 @@ import json
 import os
 import re
 import subprocess
+import time
 
 import harness as h
 
@@ -19,8 +20,13 @@ code, ref, text = h.run(SCENARIO, os.path.join(d, "reference"), "--in-process", 
 h.check(code == 0 and ref and ref["end_reason"] == "completed", "the reference run completes", text[-2000:])
 
 out = os.path.join(d, "run")
-run, rid = h.start_run(SCENARIO, out, tag="echo")
-h.wait_rows(out, 20, timeout=300)  # joined late: the run has started
+# Joined late, and sure to have joined: a run of about a second could end before six echoes have
+# started and matched on a busy machine, so the run waits, paused at step 20, and steps on a
+# little at a time until each has printed something.
+run, rid = h.start_run(SCENARIO, out, "--paused", tag="echo")
+h.wait_until_paused(rid, timeout=120)
+code, msg = h.ctl(rid, "step", "20")
+h.check(code == 0, "the paused run steps to 20 (%s)" % msg)
 
 
 def echo(*args):
@@ -36,6 +42,21 @@ table = echo("state", "--run", out, "--fields", "step,ee_x", "--format", "table"
 commands = echo("commands", "--run", out, "--count", "10")
 diagnostics = echo("diagnostics", "--run", out, "--count", "4", "--format", "table")
 diagnostics_bad = echo("diagnostics", "--run", out, "--fields", "step,bogus")
+
+def printed(echo_, lines_=1):
+    p, o, e = echo_
+    o.flush()
+    with open(o.name) as f:
+        return len(f.read().splitlines()) >= lines_ or p.poll() is not None
+
+
+until = time.time() + 120
+while time.time() < until and not all(printed(x, n) for x, n in ((full, 1), (fields, 1), (table, 2), (commands, 1),
+                                                                 (diagnostics, 2), (diagnostics_bad, 1))):
+    h.ctl(rid, "step", "2")
+    time.sleep(0.2)
+code, msg = h.ctl(rid, "resume")
+h.check(code == 0, "every echo has printed, and the run resumes (%s)" % msg)
 bad = subprocess.run([ECHO, "state", "--run", out, "--fields", "step,no_such_field"], env=h.ENV,
                      stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, timeout=120)
 h.check(bad.returncode == 2 and "no_such_field" in bad.stderr and "base_x" in bad.stderr and bad.stdout == "",

@@ -139,7 +139,14 @@ long_run["max_time_s"] = 200
 out = os.path.join(d, "killed")
 p, rid = h.start_run(h.write_scenario(d, "long", long_run), out, tag="mcapkill")
 h.wait_rows(out, 2000)
-time.sleep(1.5)  # past a chunk's second (McapWriter::kChunkSeconds) and the flush after it
+# Until run.mcap has grown twice more: a chunk written after the 2000th state was recorded holds
+# it (a chunk closes after McapWriter::kChunkSeconds). Polled, not slept: the recorder runs at
+# nice 19 and a busy machine can hold it back for longer than a fixed wait.
+grown, size, until = 0, os.path.getsize(os.path.join(out, "run.mcap")), time.time() + 60
+while grown < 2 and time.time() < until:
+    now = os.path.getsize(os.path.join(out, "run.mcap"))
+    grown, size = grown + (now != size), now
+    time.sleep(0.02)
 orch = subprocess.run(["pgrep", "-f", "--", "ffsr-orchestrator .*--run-id " + rid], stdout=subprocess.PIPE, text=True).stdout.split()
 h.kill_quietly(int(orch[0]))
 p.communicate(timeout=60)

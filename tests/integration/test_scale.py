@@ -14,6 +14,7 @@
   python3 test_scale.py [--runs N]   (N runs of 5 participants in part 1; default 20)
 """
 import argparse
+import copy
 import os
 import statistics
 import subprocess
@@ -116,7 +117,13 @@ if times["run"] and times["domain"]:
             "per-run discovery brings 50 participants to step 0 sooner than domain-wide discovery (%.2f s < %.2f s)"
             % (max(times["run"]), statistics.median(times["domain"])))
 
-# 3. No participant index left (7 on this domain: the first run's 5, then 2 of the second's).
+# 3. No participant index left (7 on this domain: the first run's 5, then 2 of the second's). On a
+# domain of its own: the index count is per domain and host, and anything else on this machine
+# using domain 0 (another test, another user) would take indices too.
+ALONE = 77
+own_domain = copy.deepcopy(patient)
+own_domain["runtime"]["domain_id"] = ALONE
+PD_REACH_ALONE = h.write_scenario(d, "pd_reach_own_domain", own_domain)
 with open(os.path.join(h.ROOT, "configs", "dds", "localhost.xml")) as f:
     small = f.read().replace("<MaxAutoParticipantIndex>119<", "<MaxAutoParticipantIndex>6<")
 h.check("<MaxAutoParticipantIndex>6<" in small, "a configuration with room for 7 participants")
@@ -124,17 +131,17 @@ with open(os.path.join(d, "seven.xml"), "w") as f:
     f.write(small)
 saved = h.ENV["CYCLONEDDS_URI"]
 h.ENV["CYCLONEDDS_URI"] = "file://" + os.path.join(d, "seven.xml")
-first = start_together(PD_REACH, 1, "first")
+first = start_together(PD_REACH_ALONE, 1, "first")
 h.check(first[0][3] is not None, "the first run waits at step 0")
 t0 = time.time()
-p2, rid2 = h.start_run(PD_REACH, os.path.join(d, "second"), tag="second")
+p2, rid2 = h.start_run(PD_REACH_ALONE, os.path.join(d, "second"), tag="second")
 stdout, stderr = p2.communicate(timeout=60)
 took = time.time() - t0
 code, s, out = p2.returncode, h.read_summary(os.path.join(d, "second")), stdout + stderr
 # Its stderr (stdout has the summary, which gives the cause too).
 lines = [line for line in stderr.splitlines() if "participant index" in line]
 h.check(code != 0 and s and s["end_reason"] == "error", "the second run ends `error` (exit %s)" % code, out)
-h.check(len(lines) == 1 and "no free participant index on domain 0" in lines[0],
+h.check(len(lines) == 1 and "no free participant index on domain %d" % ALONE in lines[0],
         "its terminal says so in one line: %s" % (lines[0] if lines else None), out)
 h.check(took < 10, "at once: %.1f s after it started, not after the 30 s start timeout" % took)
 h.check(not h.processes_of(rid2), "no process of the second run is left")

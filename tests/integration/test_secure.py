@@ -90,7 +90,6 @@ def record(kind, summary, wall):
 
 code, ref, text, wall, _ = timed_run("plain1")
 h.check(code == 0 and ref and ref["end_reason"] == "completed", "a plain run of pd_reach completes", text)
-record("plain", ref, wall)
 
 # ---- the secure run, watched by three listeners and two forgers ----
 rid = h.run_id("secure")
@@ -110,18 +109,20 @@ forgers = {
                                        "--secure-identity", "orchestrator", name="rogue_forge_other_ca"),
 }
 out = os.path.join(d, "secure1")
-t0 = time.time()
+# Paused at the start: the run of about a second could otherwise end before a fresh `ffsr ctl`
+# (or the observer) has finished its handshakes on a busy machine. A pause changes no state.
 p = subprocess.Popen([os.path.join(h.BIN, "ffsr"), "run", scenario, "--out", out, "--run-id", rid, "--quiet", "--no-plot",
-                      "--secure", keys], env=h.ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                      "--paused", "--secure", keys], env=h.ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 try:
-    h.wait_rows(out, 20)
+    h.wait_until_paused(rid, timeout=120)
     c = h.ffsr("ctl", "status", "--run", rid, timeout=30)
     h.check(c.returncode == 0 and c.stdout.startswith("run %s: " % rid),
             "ffsr ctl reaches the secure run with the keys named in its run.json (as ctl): " + c.stdout.strip(), c.stderr)
+    code, msg = h.ctl(rid, "resume")
+    h.check(code == 0, "the secure run resumes (%s)" % msg)
 except AssertionError as e:
     h.check(False, "the secure run got going", str(e))
 stdout, stderr = p.communicate(timeout=180)
-wall = time.time() - t0
 sec = h.read_summary(out)
 h.check(p.returncode == 0 and sec and sec["end_reason"] == "completed", "ffsr run --secure completes", stdout + stderr)
 h.check(bool(sec and ref) and sec["state_log_sha256"] == ref["state_log_sha256"],
@@ -130,7 +131,6 @@ h.check(bool(sec) and sec.get("rejected_samples", 0) == 0 and not sec.get("rejec
         "no sample was even rejected in the secure run: no forgery reached a reader", sec and sec.get("rejected_by_sender"))
 with open(os.path.join(out, "run.json")) as f:
     h.check(json.load(f).get("secure") == os.path.realpath(keys), "run.json names the run's keys folder")
-record("secure", sec, wall)
 
 for name, f in forgers.items():
     fo, fe = f.communicate(timeout=60)
@@ -171,12 +171,12 @@ h.check(len(wr) == 3 and all(v.get("rc") == -13 for v in wr.values()), "the obse
 
 # ---- plain vs secure, interleaved: wall time and steps per second ----
 hashes = set()
-for i in (2, 3):
+for i in (2, 3, 4):  # the figures: these runs only (the first secure run paused)
     for kind, extra in (("secure", ["--secure", keys]), ("plain", [])):
         code, again, _, wall, _ = timed_run("%s%d" % (kind, i), *extra)
         record(kind, again, wall)
         hashes.add(again and again["state_log_sha256"])
-h.check(hashes == {ref["state_log_sha256"]}, "two more secure and plain runs, interleaved, give the same state log again", hashes)
+h.check(hashes == {ref["state_log_sha256"]}, "three more secure and plain runs, interleaved, give the same state log again", hashes)
 
 
 def skeleton(*extra, steps=2000):

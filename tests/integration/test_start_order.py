@@ -55,7 +55,7 @@ for name, order in ORDERS.items():
 # never says hello on its State stream is matched everywhere, yet the run must not start, and the
 # error must say what it waited for.
 mute = json.load(open(scenario))
-mute["runtime"]["start_timeout_s"] = 3
+mute["runtime"]["start_timeout_s"] = 10  # long enough for four processes to start and match on a busy machine
 mute_path = h.write_scenario(d, "mute", mute)
 rid = h.run_id("mute")
 out = os.path.join(d, "mute")
