@@ -182,16 +182,21 @@ void signal_all(std::vector<Child>& children, int sig, double wait_s) {
 
 /// One run per run id: a live run's participants have announced themselves (transient-local),
 /// so a newcomer to its partition hears them within a discovery round trip. Listening this long
-/// before starting anything leaves the live run undisturbed.
+/// before starting anything leaves the live run undisturbed. Once one is heard, it listens on
+/// until kLiveRunListen_s has passed with no new one (at most kLiveRunListenMax_s), so that the
+/// refusal names them all also on a busy machine; with none heard it costs kLiveRunListen_s.
 constexpr double kLiveRunListen_s = 0.5;
+constexpr double kLiveRunListenMax_s = 3.0;
 
 void refuse_if_live(wire::Domain& domain) {
   wire::Reader<wire::AnnouncementMsg> announcements(domain);
   wire::Reader<wire::RunStatusMsg> status(domain);
   std::map<std::string, std::string> live;  // participant id -> "pid P on HOST"
   bool ended = false;
-  const double until = wall_seconds() + kLiveRunListen_s;
+  const double started = wall_seconds();
+  double until = started + kLiveRunListen_s;
   while (wall_seconds() < until) {
+    const size_t heard = live.size();
     for (const auto& a : announcements.take())
       if (a.run_id == domain.run_id()) live[a.participant_id] = "pid " + std::to_string(a.pid) + " on " + a.host;
     std::vector<wire::Sender> from;
@@ -201,6 +206,7 @@ void refuse_if_live(wire::Domain& domain) {
       ended = statuses[i].mode == "ended";
       live[kOrchestratorId] = "pid " + std::to_string(from[i].pid) + " on " + from[i].host;
     }
+    if (live.size() > heard) until = std::min(started + kLiveRunListenMax_s, wall_seconds() + kLiveRunListen_s);
     std::this_thread::sleep_for(std::chrono::milliseconds(10));
   }
   if (live.empty() || ended) return;
