@@ -250,6 +250,24 @@ def kill_quietly(pid, sig=signal.SIGKILL):
         pass
 
 
+def pids_with(text):
+    """Pids whose command line (its arguments joined by spaces) contains `text`: read from /proc in
+    this process, so that a poll can catch a process that lives a tenth of a second (a pgrep per
+    poll is a fork and a scan of its own)."""
+    pids = []
+    for name in os.listdir("/proc"):
+        if not name.isdigit():
+            continue
+        try:
+            with open("/proc/%s/cmdline" % name, "rb") as f:
+                cmdline = f.read().replace(b"\0", b" ").decode(errors="replace")
+        except OSError:
+            continue
+        if text in cmdline and int(name) != os.getpid():
+            pids.append(int(name))
+    return pids
+
+
 def processes_of(rid, exe=""):
     """Pids of the processes of run `rid` still alive (only `exe`'s, if given: e.g. ffsr-orchestrator)."""
     pattern = (exe + " .*" if exe else "") + "--run-id " + rid + "( |$)"

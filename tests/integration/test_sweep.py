@@ -85,15 +85,17 @@ p = subprocess.Popen([FFSR, "sweep", big, "--out", out, "--run-timeout", "120"],
 crashed = None
 until = time.time() + 300
 while crashed is None and time.time() < until and p.poll() is None:
-    for pid in subprocess.run(["pgrep", "-f", "ffsr run " + out + "/variants/0100.json"], stdout=subprocess.PIPE,
-                              text=True).stdout.split():
-        os.kill(int(pid), signal.SIGSTOP)
+    for pid in h.pids_with("ffsr run " + out + "/variants/0100.json"):
+        try:
+            os.kill(pid, signal.SIGSTOP)
+        except ProcessLookupError:  # gone between the scan and the signal: too late for this one
+            continue
         if os.path.exists(os.path.join(out, "runs", "0100", "summary.json")):
-            os.kill(int(pid), signal.SIGCONT)  # too late: it has finished; the check below says so
+            os.kill(pid, signal.SIGCONT)  # too late: it has finished; the check below says so
             crashed = False
         else:
-            os.kill(int(pid), signal.SIGSEGV)
-            os.kill(int(pid), signal.SIGCONT)
+            os.kill(pid, signal.SIGSEGV)
+            os.kill(pid, signal.SIGCONT)
             crashed = True
     time.sleep(0.005)
 stdout, stderr = p.communicate(timeout=900)
