@@ -1,9 +1,9 @@
-"""ffsr-echo, `ros2 topic echo` for a run: joined late to a pd_reach run (paused at step 20, then
-stepped until every echo has printed, then resumed), it prints valid JSON lines whose steps increase and equal state.csv for those steps,
-and says at the end how many it printed and missed; --fields filters (JSON and table); --count
-stops it; the commands topic gives one line per command and channel; an unknown field is an
-error naming it and the valid ones (exit status 2); and the run's state log is the one of the same
-scenario run without an observer."""
+"""ffsr-echo, `ros2 topic echo` for a run: joined late to a pd_reach run (paused at step 20,
+stepped on until every echo has printed, then resumed), it prints valid JSON lines whose steps
+increase and equal state.csv for those steps, and says at the end how many it printed and
+missed; --fields filters (JSON and table); --count stops it; the commands topic gives one line
+per command and channel; an unknown field is an error naming it and the valid ones (exit status
+2); and the run's state log is the one of the same scenario run without an observer."""
 import json
 import os
 import re
@@ -43,9 +43,10 @@ commands = echo("commands", "--run", out, "--count", "10")
 diagnostics = echo("diagnostics", "--run", out, "--count", "4", "--format", "table")
 diagnostics_bad = echo("diagnostics", "--run", out, "--fields", "step,bogus")
 
+
 def printed(echo_, lines_=1):
-    p, o, e = echo_
-    o.flush()
+    """The echo has printed `lines_` lines, or has already exited."""
+    p, o, _ = echo_
     with open(o.name) as f:
         return len(f.read().splitlines()) >= lines_ or p.poll() is not None
 
