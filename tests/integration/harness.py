@@ -143,6 +143,17 @@ def read_state(out):
     return names, data
 
 
+def patient(scenario):
+    """`scenario` (a loaded dict) with a step timeout of 10 s and a liveliness lease of 5 s, for
+    tests of many processes at once that are not about fault detection: on 2 busy cores, the
+    shipped 0.5 s of each can starve a process into a fault (a fresh-clone run of test_scale once
+    ended `fault`: joint_pd "lost liveliness" at step 608, alive all along). Both are wall clock
+    only, so the state log is the same. Returns the same dict."""
+    scenario["runtime"]["step_timeout_s"] = 10
+    scenario["runtime"]["liveliness_lease_s"] = 5
+    return scenario
+
+
 def read_commands(out):
     """commands.csv as a list of dicts, one per command and channel: t (float), step (int),
     controller, role, channel (strings) and values (the row's floats; empty cells are left out)."""

@@ -132,6 +132,6 @@ h.check(p.returncode == 3 and s and s["end_reason"] == "stopped", "Ctrl-C: summa
 names, rows = h.read_state(out)
 h.check(len(rows) == s["steps"] + 1 and [int(r["step"]) for r in rows] == list(range(len(rows))),
         "Ctrl-C: state.csv complete up to the last step (%d rows)" % len(rows))
-left = subprocess.run(["pgrep", "-f", "--", "--run-id " + rid], stdout=subprocess.PIPE, text=True).stdout.split()
+left = h.processes_of(rid)
 h.check(not left, "Ctrl-C: no process of the run is left (%s)" % left)
 h.done()

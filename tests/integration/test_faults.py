@@ -128,14 +128,14 @@ h.check(len(rows) == s["steps"] + 1 and len(rows) >= 800, "plant killed: state.c
 out_dir = os.path.join(d, "orchestrator_killed")
 p, rid = h.start_run(scenario_with("orchestrator_killed"), out_dir, tag="orchk")
 h.wait_rows(out_dir, 800)
-orch = subprocess.run(["pgrep", "-f", "--", "ffsr-orchestrator .*--run-id " + rid], stdout=subprocess.PIPE, text=True).stdout.split()
-h.kill_quietly(int(orch[0]))
+orch = h.processes_of(rid, "ffsr-orchestrator")
+h.kill_quietly(orch[0])
 t0 = time.time()
 stdout, stderr = p.communicate(timeout=60)
 h.check(p.returncode != 0 and "orchestrator" in stderr, "orchestrator killed: the launcher fails and names it (%.1f s)" % (time.time() - t0),
         stdout + stderr)
 h.check(h.state_rows(out_dir) >= 800, "orchestrator killed: state.csv keeps the recorded rows (%d)" % h.state_rows(out_dir))
-left = subprocess.run(["pgrep", "-f", "--", "--run-id " + rid], stdout=subprocess.PIPE, text=True).stdout.split()
+left = h.processes_of(rid)
 h.check(not left, "orchestrator killed: no process of the run is left (%s)" % left)
 
 def run_processes(name, path, plant_extra=(), joint_extra=(), orchestrator_extra=()):

@@ -147,8 +147,8 @@ while grown < 2 and time.time() < until:
     now = os.path.getsize(os.path.join(out, "run.mcap"))
     grown, size = grown + (now != size), now
     time.sleep(0.02)
-orch = subprocess.run(["pgrep", "-f", "--", "ffsr-orchestrator .*--run-id " + rid], stdout=subprocess.PIPE, text=True).stdout.split()
-h.kill_quietly(int(orch[0]))
+orch = h.processes_of(rid, "ffsr-orchestrator")
+h.kill_quietly(orch[0])
 p.communicate(timeout=60)
 m = read_mcap(os.path.join(out, "run.mcap"))
 names, rows = h.read_state(out)

@@ -27,19 +27,12 @@ ap.add_argument("--runs", type=int, default=20)
 ARGS, _ = ap.parse_known_args()
 
 d = h.scratch("scale")
-# pd_reach with a step timeout of 10 s and a liveliness lease of 5 s: 20 runs (100 processes) on
-# 2 busy cores can starve a plant past the shipped 0.5 s step timeout, and a process's own
-# liveliness thread past the shipped 0.5 s lease (one fresh-clone run ended `fault`: joint_pd
-# "lost liveliness" at step 608, alive all along). This test is about discovery and isolation,
-# not fault detection (test_faults and test_kill_schedules test that at the shipped values); both
-# are wall clock only, so the state log is the same.
-patient = h.load_default()
-patient["runtime"]["step_timeout_s"] = 10
-patient["runtime"]["liveliness_lease_s"] = 5
+# pd_reach, patient (h.patient: step timeout 10 s, lease 5 s): 20 runs (100 processes) on 2 busy
+# cores. This test is about discovery and isolation, not fault detection (test_faults and
+# test_kill_schedules test that at the shipped values).
+patient = h.patient(h.load_default())
 PD_REACH = h.write_scenario(d, "pd_reach_patient", patient)
-domain_wide = h.load_default()
-domain_wide["runtime"]["step_timeout_s"] = 10
-domain_wide["runtime"]["liveliness_lease_s"] = 5
+domain_wide = h.patient(h.load_default())
 domain_wide["runtime"]["discovery"] = "domain"
 DOMAIN_WIDE = h.write_scenario(d, "pd_reach_domain", domain_wide)
 

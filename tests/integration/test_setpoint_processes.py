@@ -4,7 +4,6 @@ conserving momentum (no external force or torque).
 With --pin-cpus each process runs where the launcher put it, and the state log is the same."""
 import math
 import os
-import subprocess
 import time
 
 import harness as h
@@ -34,8 +33,7 @@ cpus = sorted(os.sched_getaffinity(0))
 placed = {}
 for who in ("plant", "avsc"):
     placed[who] = sorted(os.sched_getaffinity(h.pid_of(out_p, who)))
-orch = [int(x) for x in subprocess.run(["pgrep", "-f", "--", "ffsr-orchestrator .*--run-id " + rid], stdout=subprocess.PIPE,
-                                       text=True).stdout.split()]
+orch = h.processes_of(rid, "ffsr-orchestrator")
 placed["orchestrator"] = sorted(os.sched_getaffinity(orch[0])) if orch else None
 orch_nice = os.getpriority(os.PRIO_PROCESS, orch[0]) if orch else None
 h.ffsr("ctl", "resume", "--run", rid)

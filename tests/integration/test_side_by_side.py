@@ -19,12 +19,10 @@ b["controllers"][0]["params"].update({"kp": [150, 150, 150], "kd": [120, 120, 12
 b["controllers"][1]["params"].update({"kp": [40, 40, 15], "kd": [55, 55, 14]})
 for p in b["phases"]:
     p["assign"] = {ch: rename[c] for ch, c in p["assign"].items()}
-# Three runs' 15 processes on 2 busy cores can starve a process past the shipped 0.5 s step
-# timeout and liveliness lease (test_scale saw it). This test is about isolation, not fault
-# detection (test_faults, test_kill_schedules): patient copies, wall clock only, same state log.
-for sc in (a, b):
-    sc["runtime"]["step_timeout_s"] = 10
-    sc["runtime"]["liveliness_lease_s"] = 5
+# Three runs' 15 processes on 2 busy cores: this test is about isolation, not fault detection
+# (test_faults, test_kill_schedules), so both scenarios are patient (h.patient).
+h.patient(a)
+h.patient(b)
 path_a = h.write_scenario(d, "pd_reach_a", a)
 path_b = h.write_scenario(d, "pd_reach_b", b)
 h.check(a["runtime"]["domain_id"] == b["runtime"]["domain_id"], "both scenarios on DDS domain %d" % a["runtime"]["domain_id"])

@@ -43,8 +43,7 @@ def record(folder):
 
 def sweep_processes(folder):
     """The `ffsr run` processes of this sweep folder (their command line names its variants)."""
-    p = subprocess.run(["pgrep", "-f", "ffsr run " + folder + "/variants/"], stdout=subprocess.PIPE, text=True)
-    return [int(x) for x in p.stdout.split()]
+    return h.pids_with("ffsr run " + folder + "/variants/")
 
 
 ONE_SECOND = {"name": "duration", "pointer": "/phases/0/exits/0/after_s", "values": [1]}
