@@ -11,9 +11,15 @@ add_executable(ffsr-orchestrator main.cpp orchestrator_node.cpp)
 target_include_directories(ffsr-orchestrator PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(ffsr-orchestrator PRIVATE ffsr_orch ffsr_wire)
 
-add_executable(ffsr launcher.cpp in_process.cpp process.cpp security_keys.cpp sweep_runner.cpp)
+# The launcher's child processes (spawn, reap, wait): a library of its own so that the unit
+# tests can start and kill children the way `ffsr run` and `ffsr sweep` do.
+add_library(ffsr_process STATIC process.cpp)
+target_include_directories(ffsr_process PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(ffsr_process PUBLIC ffsr_common)
+
+add_executable(ffsr launcher.cpp in_process.cpp security_keys.cpp sweep_runner.cpp)
 target_include_directories(ffsr PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(ffsr PRIVATE ffsr_orch ffsr_controllers ffsr_plant ffsr_wire)
+target_link_libraries(ffsr PRIVATE ffsr_process ffsr_orch ffsr_controllers ffsr_plant ffsr_wire)
 
 # Live telemetry, pure observers of a running run (docs/interface.md, "Live telemetry").
 add_library(ffsr_observe STATIC observer.cpp)

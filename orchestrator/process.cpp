@@ -41,15 +41,37 @@ std::string timestamp() {
 pid_t spawn(const std::string& exe, const std::vector<std::string>& args, const std::string& log_path,
             const Placement& placement) {
   const pid_t launcher = getpid();
+  // No signal is handled from the fork until the child has dropped the launcher's handlers
+  // (below); the parent's own mask is back as soon as fork returns.
+  sigset_t all, old;
+  sigfillset(&all);
+  pthread_sigmask(SIG_SETMASK, &all, &old);
   pid_t pid = fork();
-  if (pid < 0) throw std::runtime_error(std::string("fork: ") + std::strerror(errno));
+  if (pid < 0) {
+    const int e = errno;
+    pthread_sigmask(SIG_SETMASK, &old, nullptr);
+    throw std::runtime_error(std::string("fork: ") + std::strerror(e));
+  }
   if (pid == 0) {
+    // The launcher catches SIGTERM and SIGINT to stop in order; until exec the child has those
+    // handlers too, and a SIGTERM caught here would be lost: the child would exec its program
+    // and outlive a killed launcher. Reset them now, as exec would.
+    for (int sig = 1; sig < NSIG; ++sig) {
+      struct sigaction sa {};
+      if (sig == SIGKILL || sig == SIGSTOP || sigaction(sig, nullptr, &sa) != 0) continue;
+      if (sa.sa_handler != SIG_DFL && sa.sa_handler != SIG_IGN) {
+        sa = {};
+        sa.sa_handler = SIG_DFL;
+        sigaction(sig, &sa, nullptr);
+      }
+    }
     setpgid(0, 0);  // Ctrl-C on the terminal reaches the launcher only; it stops the rest in order
     // A launcher that is killed (SIGKILL, its terminal gone) takes its run with it: SIGTERM,
     // on which the orchestrator writes the summary and the others leave, instead of processes
     // left waiting on the domain for good.
     prctl(PR_SET_PDEATHSIG, SIGTERM);
     if (getppid() != launcher) _exit(1);  // it died before the line above
+    sigprocmask(SIG_SETMASK, &old, nullptr);  // a SIGTERM already sent ends it here
     if (!placement.cpus.empty()) {  // inherited by every thread the process starts
       cpu_set_t set;
       CPU_ZERO(&set);
@@ -71,6 +93,7 @@ pid_t spawn(const std::string& exe, const std::vector<std::string>& args, const 
     std::fprintf(stderr, "exec %s: %s\n", exe.c_str(), std::strerror(errno));
     _exit(127);
   }
+  pthread_sigmask(SIG_SETMASK, &old, nullptr);
   return pid;
 }
 

@@ -34,7 +34,8 @@ struct Placement {
 
 /// Starts `exe args...` in a process group of its own, with stdout and stderr to `log_path`.
 /// It gets SIGTERM when the thread that started it dies (PR_SET_PDEATHSIG): start children
-/// from the main thread.
+/// from the main thread. The launcher's signal handlers are reset in the child before that
+/// (with every signal blocked from the fork), so the SIGTERM ends it even before its exec.
 pid_t spawn(const std::string& exe, const std::vector<std::string>& args, const std::string& log_path,
             const Placement& placement);
 

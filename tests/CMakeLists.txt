@@ -5,7 +5,7 @@ foreach(src ${FFSR_UNIT_TESTS})
   get_filename_component(name ${src} NAME_WE)
   add_executable(${name} ${src})
   # zstd too: test_results_io decompresses run.mcap's chunks.
-  target_link_libraries(${name} PRIVATE ffsr_plant ffsr_controllers ffsr_orch ffsr_wire ffsr_common ${ZSTD_LIBRARY} GTest::gtest_main)
+  target_link_libraries(${name} PRIVATE ffsr_plant ffsr_controllers ffsr_orch ffsr_process ffsr_wire ffsr_common ${ZSTD_LIBRARY} GTest::gtest_main)
   set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
   gtest_discover_tests(${name} DISCOVERY_MODE PRE_TEST WORKING_DIRECTORY ${CMAKE_SOURCE_DIR})
 endforeach()
