@@ -328,6 +328,7 @@ def main():
     traces = {"": [], "--pin-cpus": []}
     cpu_use = {"": [], "--pin-cpus": []}
     law_cpu = {"": [], "--pin-cpus": []}  # per run: each controller's law, CPU time per step
+    sha_default = None  # the default placement's state log, which --pin-cpus must give too
     for rep in range(a.reps):
         for flag, rates in (("", multi), ("--pin-cpus", pinned)):
             out = os.path.join(work, "run%d%s" % (rep, flag.replace("--", "_").replace("-", "_")))

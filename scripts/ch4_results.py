@@ -528,7 +528,6 @@ def main():
     worst_mom = max([m[1][0] for m in mom] + [m[0] for m in extra_momentum])
     worst_L0 = max([m[1][1] for m in mom] + [m[1] for m in extra_momentum])
     best_cal = min(grid, key=lambda k: grid[k][0])
-    shipped_tau = base["asmc"]["controllers"][0]["params"].get("tau_max_Nm")
 
     md.append("# Chapter 4 results: motion control of the space robot (CSMC, ASMC, AVSC, task space)\n")
     md.append(("Produced by `scripts/ch4_results.py %s` from %d " + ("**reused** (`--reuse`)" if R.reuse else "fresh") +
@@ -697,7 +696,6 @@ def main():
               "describes.\n")
 
     # ASMC discussion
-    tl = settling_times(var["asmc_literal"])
     tls = settling_times(var["asmc_literal_sampled"])
     t5 = settling_times(var["asmc_500Hz"])
     tfl = settling_times(var["asmc_fixed_layer"])

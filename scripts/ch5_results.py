@@ -406,7 +406,7 @@ def main():
     gap6 = abs(ex1.at(5.999, "ee_wz") - ex1.at(5.999, "target_wz"))
     dx_base = ex1.at(6.0, "base_x") - ex1.s["base_x"][0]
     dx_tgt = ex1.at(6.0, "target_x") - ex1.s["target_x"][0]
-    wz5, wz6 = ex1.at(5.0, "target_wz"), ex1.at(6.0, "target_wz")
+    wz5 = ex1.at(5.0, "target_wz")
     tyaw5, tyaw6 = yaw(ex1, "target")[np.argmin(np.abs(t1 - 5))], yaw(ex1, "target")[np.argmin(np.abs(t1 - 6))]
     vt5 = ex1.at(5.0, "target_vx")
     drift1 = momentum_drift(ex1)
@@ -436,7 +436,6 @@ def main():
     j2_switch = max(np.max(np.abs(ex2.s["joint_torque_%d" % i][(t2 >= 6) & (t2 <= 6.05)])) for i in (1, 2, 3, 4))
     w2_cap = max(metric(ex2.summary, "peak_wheel_torque_capture_%d_Nm" % i) for i in (1, 2, 3))
     roll_max = np.max(np.abs(r2))
-    ty2 = euler_zyx(ex2, "target")
 
     ev = [e for e in mis.events if e["kind"] == "phase"]
     drift_m = momentum_drift(mis)

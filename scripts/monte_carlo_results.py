@@ -319,7 +319,6 @@ def main():
     ap.add_argument("--results", default=os.path.join(ROOT, "results", "mc"))
     ap.add_argument("--reuse", action="store_true")
     a = ap.parse_args()
-    t0 = time.time()
     os.makedirs(a.results, exist_ok=True)
     c4 = chapter4(a.bin, a.results, a.reuse)
     c5 = chapter5(a.bin, a.results, a.reuse)

@@ -259,6 +259,7 @@ TEST(McapWriter, ChunksAreBoundedInSizeAndWrittenWithinASecond) {
   const uint16_t a = w.add_channel(w.add_schema("s", "jsonschema", "{}"), "/a", "json");
   const std::string payload(1000, 'x');
   const uint64_t n = 2 * McapWriter::kChunkBytes / payload.size() + 100;  // a bit over two chunks' worth
+  const auto started = std::chrono::steady_clock::now();  // before the third chunk opened
   for (uint64_t i = 0; i < n; ++i) w.message(a, i, i, payload);
   w.flush();
   auto chunks = [&] {
@@ -273,7 +274,10 @@ TEST(McapWriter, ChunksAreBoundedInSizeAndWrittenWithinASecond) {
   for (const auto& c : written) EXPECT_LT(c.uncompressed_size, McapWriter::kChunkBytes + payload.size() + 64);
   w.message(a, n, n, payload);
   w.flush();
-  EXPECT_EQ(chunks().size(), 2u);
+  // The open chunk stays in memory while it is younger than kChunkSeconds. That is known only
+  // while the whole test so far took less (a busy machine can take longer; then it is not asked).
+  if (std::chrono::steady_clock::now() - started < std::chrono::duration<double>(McapWriter::kChunkSeconds))
+    EXPECT_EQ(chunks().size(), 2u);
   std::this_thread::sleep_for(std::chrono::duration<double>(McapWriter::kChunkSeconds + 0.05));
   w.flush();  // the open chunk is a second old: out it goes
   written = chunks();
