@@ -23,7 +23,8 @@ namespace {
 
 const char* kUsage =
     "usage: ffsr-controller --scenario FILE --id CONTROLLER_ID --run-id ID [--secure KEYS_DIR] [--debug]\n"
-    "                       [--inject nan@STEP|size@STEP]   (fault injection, for tests)\n";
+    "                       [--inject nan@STEP|size@STEP|lag@STEP]   (fault injection, for tests; lag: every\n"
+    "                       command from STEP on is written 2 ms late, a controller that falls behind)\n";
 
 bool contains(const std::vector<std::string>& v, const std::string& x) { return std::find(v.begin(), v.end(), x) != v.end(); }
 
@@ -46,7 +47,8 @@ class ControllerClient {
       if (at == std::string::npos) throw std::runtime_error("--inject: expected KIND@STEP, got " + inject);
       inject_kind_ = inject.substr(0, at);
       inject_step_ = std::stol(inject.substr(at + 1));
-      if (inject_kind_ != "nan" && inject_kind_ != "size") throw std::runtime_error("--inject: unknown kind " + inject_kind_);
+      if (inject_kind_ != "nan" && inject_kind_ != "size" && inject_kind_ != "lag")
+        throw std::runtime_error("--inject: unknown kind " + inject_kind_);
     }
     // Only the first plant and orchestrator count; a second one, or anyone else, is rejected.
     domain_.trust_first_only({kPlantId, kOrchestratorId});
@@ -117,6 +119,7 @@ class ControllerClient {
       if (inject_kind_ == "size") cmd.channels[0].values.push_back(0.0);
     }
     cmd.compute_ns = std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now() - t0).count();
+    if (inject_kind_ == "lag" && state.header.step >= inject_step_) std::this_thread::sleep_for(std::chrono::milliseconds(2));
     trace_.mark(state.header.step, "compute_end", true);
     command_writer_.write(cmd);
     trace_.mark(state.header.step, "write_end");

@@ -426,7 +426,8 @@ int cmd_run(const RunOptions& o) {
     reap(children);
     for (const auto& s : status.take()) last = s;
     for (const auto& c : children) {
-      if (c.name == kOrchestratorId || last.mode == "ended") continue;
+      // The plant leaves on the stop grant, while a completed run may still be draining.
+      if (c.name == kOrchestratorId || last.mode == "ended" || last.mode == "draining") continue;
       if (!c.running && !reported[c.name]) {
         reported[c.name] = true;
         // Its own last words, if it had any (a participant index it could not have, a bad argument).

@@ -107,6 +107,7 @@ void OrchestratorNode::on_commands() {
     handle_command(c);
   }
   flush_commands();
+  if (draining_ && !awaiting_commands()) conclude();
 }
 
 void OrchestratorNode::on_events() {
@@ -400,7 +401,7 @@ bool OrchestratorNode::step_complete(const StepCommands& sc) const {
 }
 
 void OrchestratorNode::handle_command(wire::CommandMsg& cmd) {
-  if (mode_ == Mode::Ended) return;
+  if (mode_ == Mode::Ended && !draining_) return;
   const std::string id = cmd.header.writer_id;
   const int64_t k = cmd.header.step;
   if (is_hello(cmd.header, options_.run_id)) {  // a controller's
@@ -773,7 +774,7 @@ void OrchestratorNode::publish_status() {
 const char* OrchestratorNode::mode_name() const {
   switch (mode_) {
     case Mode::Waiting: return "waiting";
-    case Mode::Ended: return "ended";
+    case Mode::Ended: return draining_ ? "draining" : "ended";
     default: break;
   }
   if (last_state_step_ < 0) return "starting";  // the start grant is out, State{0} not yet in
@@ -910,6 +911,35 @@ void OrchestratorNode::finish(const std::string& reason, const std::string& deta
   stop.header = wire::Header{options_.run_id, 0, last_state_step_, 0, kOrchestratorId};
   stop.stop = true;
   grant_writer_.write(stop);
+  // No step waits for a shadow, so one that runs behind still owes commands for the last steps
+  // the plant integrated. A completed run takes them, a step timeout at most (the plant and the
+  // active controllers are already done); its status says "draining" meanwhile, so that the
+  // controllers, which leave on "ended", go on answering.
+  if (reason == "completed" && awaiting_commands()) {
+    draining_ = true;
+    drain_until_s_ = ended_s_ + scenario_.runtime.step_timeout_s;
+    publish_status();
+    return;
+  }
+  conclude();
+}
+
+bool OrchestratorNode::awaiting_commands() const {
+  for (const auto& [k, sc] : steps_) {
+    if (k >= last_state_step_ || !sc.have_state) continue;  // the newest step was never integrated
+    for (const auto& id : participants_of(sc.assignment))
+      if (!dead_.count(id) && !sc.received.count(id)) return true;
+  }
+  return false;
+}
+
+void OrchestratorNode::conclude() {
+  json drain;
+  if (draining_) {
+    drain = {{"wall_s", wall_seconds() - ended_s_}, {"complete", !awaiting_commands()}};
+    draining_ = false;
+  }
+  const std::string reason = end_reason_, detail = end_detail_;
   // Commands still held are kept too. A step before the newest State was integrated (the plant
   // only publishes State{k+1} after applying step k), so its commands get the role of what was
   // applied; the newest step's never were applied.
@@ -921,7 +951,9 @@ void OrchestratorNode::finish(const std::string& reason, const std::string& deta
     }
   steps_.clear();
   log_new_rejections();
-  log_event("end", last_state_step_, {{"end_reason", reason}, {"detail", detail}, {"unix_time_s", unix_seconds()}});
+  json end = {{"end_reason", reason}, {"detail", detail}, {"unix_time_s", unix_seconds()}};
+  if (!drain.is_null()) end["shadow_drain"] = drain;
+  log_event("end", last_state_step_, end);
   publish_status();
   try {
     // A write that failed while the files were closed makes the run `error` after all.
@@ -942,8 +974,9 @@ int OrchestratorNode::run() {
     {
       std::lock_guard<std::mutex> lock(mu_);
       if (g_stop_requested && mode_ != Mode::Ended) finish("stopped", "stop signal");
-      if (mode_ == Mode::Ended) break;
-      tick(wall_seconds());
+      if (draining_ && (g_stop_requested || wall_seconds() >= drain_until_s_)) conclude();
+      if (mode_ == Mode::Ended && !draining_) break;
+      if (!draining_) tick(wall_seconds());
     }
     std::this_thread::sleep_for(std::chrono::milliseconds(2));
   }

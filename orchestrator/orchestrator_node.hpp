@@ -100,11 +100,17 @@ class OrchestratorNode {
   wire::Assignment assignment_for(const std::string& phase, int64_t step);
   void maybe_grant();
   void send_grant();
+  /// The run ends: the stop grant goes out at once. A completed run whose shadows still owe
+  /// commands for integrated steps drains first (`draining_`), then conclude() records the rest.
   void finish(const std::string& reason, const std::string& detail);
+  /// Some live controller has not yet answered a step the plant integrated (a shadow behind).
+  bool awaiting_commands() const;
+  /// The end once the drain is over: the commands still held, the end event, the summary.
+  void conclude();
   void log_event(const std::string& kind, int64_t step, nlohmann::json fields);
   void publish_status();
   std::string reply_to(const wire::ControlRequestMsg& req);
-  /// waiting (start barrier), starting (State{0} not in yet), running, paused, ended.
+  /// waiting (start barrier), starting (State{0} not in yet), running, paused, draining, ended.
   const char* mode_name() const;
   int64_t decided_through() const;
   nlohmann::json summary() const;
@@ -127,6 +133,10 @@ class OrchestratorNode {
   std::set<std::string> required_;
   std::map<std::string, wire::AnnouncementMsg> announced_;
   double created_s_ = 0, started_s_ = 0, ended_s_ = 0;
+  // After the stop grant of a completed run: still taking the commands shadows owe for
+  // integrated steps, until drain_until_s_ at the latest (docs/architecture.md, "The end").
+  bool draining_ = false;
+  double drain_until_s_ = 0;
 
   int64_t last_state_step_ = -1;  // newest State received
   wire::StateMsg last_state_;

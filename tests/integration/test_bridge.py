@@ -157,9 +157,11 @@ key = lambda c: (c["step"], c["controller"], c["channel"])
 # them "unapplied" (the run ended there, nothing applied them).
 wrong = [key(c) + (c["role"],) for c in sent
          if key(c) in recorded and c["step"] < len(rows) - 1 and recorded[key(c)] != c["role"]]
-# Not in the record: a shadow's last few answers, come after the orchestrator had ended the run.
+# Not in the record: answers to the last State that came after the record closed (a shadow's
+# answers to integrated steps are drained at the end).
 unrecorded = sorted({c["step"] for c in sent if key(c) not in recorded})
-h.check(all(k >= len(rows) - 10 for k in unrecorded), "the bridge sent no command the record lacks, but at the very end", unrecorded[:10])
+h.check(all(k == len(rows) - 1 for k in unrecorded), "the bridge sent no command the record lacks, but for the last State",
+        unrecorded[:10])
 phase_changes = [k for k in range(1, len(rows)) if rows[k]["phase"] != rows[k - 1]["phase"]]
 h.check(len(sent) > 100 and not wrong and len(phase_changes) >= 2,
         "every /ffsr/commands message has its commands.csv role (%d messages, %d phase changes)" % (len(sent), len(phase_changes)),

@@ -247,13 +247,15 @@ ts_swap = settling_times(rows, s["dt_s"])
 h.check(all(x < 10 for x in ts_swap), "swap run: every channel settles after the hand-over (%s)" % fmt(ts_swap))
 rows, s, out = run("ch4_shadow_asmc")
 shadow = [r for r in h.read_commands(out) if r["controller"] == "asmc" and r["role"] == "shadow"]
-# No step waits for a shadow: on a busy machine its commands for the last few steps can come after
-# the run has ended (seen: the last 5 of 1000), and are then not in the record.
+# No step waits for a shadow: on a busy machine its commands for the last few steps come after the
+# stop grant (seen: the last 5 of 1000), and the orchestrator drains them before it concludes.
 shadow_steps = sorted({r["step"] for r in shadow})
-h.check(shadow_steps == list(range(len(shadow_steps))) and len(shadow) == 2 * len(shadow_steps)
-        and s["steps"] / 2 < len(shadow_steps) <= s["steps"],
-        "shadow run: ASMC's commands are recorded on both channels every step from 0 on (%d of the %d steps; "
-        "the rest, if any, came after the end)" % (len(shadow_steps), s["steps"]))
+h.check(shadow_steps == list(range(s["steps"])) and len(shadow) == 2 * s["steps"],
+        "shadow run: ASMC's commands are recorded on both channels for every one of the %d integrated steps (%d steps)"
+        % (s["steps"], len(shadow_steps)))
+drain = [e.get("shadow_drain") for e in h.read_events(out) if e["kind"] == "end"]
+h.check(drain and (drain[0] is None or drain[0]["complete"]),
+        "shadow run: the end drained what the shadow still owed, if anything (%s)" % drain)
 h.check(os.path.exists(os.path.join(out, "diagnostics_asmc.csv")) and os.path.exists(os.path.join(out, "diagnostics_avsc.csv")),
         "shadow run: both controllers' diagnostics are recorded")
 h.check(settling_times(rows, s["dt_s"]) == ts["avsc"], "shadow run: the shadow changes nothing (same settling as AVSC alone)")

@@ -2,6 +2,7 @@
 the step timeout, named, and each channel's fault policy (abort, hold, zero, failover) is
 applied; a controller that publishes non-finite torques is named as misbehaving."""
 import copy
+import json
 import os
 import signal
 import subprocess
@@ -138,7 +139,7 @@ h.check(h.state_rows(out_dir) >= 800, "orchestrator killed: state.csv keeps the 
 left = h.processes_of(rid)
 h.check(not left, "orchestrator killed: no process of the run is left (%s)" % left)
 
-def run_processes(name, path, plant_extra=(), joint_extra=(), orchestrator_extra=()):
+def run_processes(name, path, plant_extra=(), joint_extra=(), orchestrator_extra=(), standby_extra=()):
     """Starts every process of `path` by hand (so that each can get its own flags); returns
     (orchestrator exit code, its output, the results folder). The plant's output goes to
     <results folder>.plant.log."""
@@ -148,7 +149,7 @@ def run_processes(name, path, plant_extra=(), joint_extra=(), orchestrator_extra
                               + list(orchestrator_extra), env=h.ENV, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)]
     plant_log = open(out_dir + ".plant.log", "w")
     for exe, extra in (("ffsr-plant", list(plant_extra)), ("ffsr-controller", ["--id", "attitude_pd"]),
-                       ("ffsr-controller", ["--id", "joint_pd"] + list(joint_extra)), ("ffsr-controller", ["--id", "joint_pd_b"])):
+                       ("ffsr-controller", ["--id", "joint_pd"] + list(joint_extra)), ("ffsr-controller", ["--id", "joint_pd_b"] + list(standby_extra))):
         log = plant_log if exe == "ffsr-plant" else subprocess.DEVNULL
         procs.append(subprocess.Popen([os.path.join(h.BIN, exe), "--scenario", path, "--run-id", rid] + extra,
                                       env=h.ENV, stdout=log, stderr=subprocess.STDOUT if log != subprocess.DEVNULL else log))
@@ -207,6 +208,26 @@ h.check(first is not None and first > 300 and rows[first]["joint_torque_1"] != r
         "lost at the orchestrator: the joints hold joint_pd's last applied torque from step %s on" % first)
 plant_log = open(out_dir + ".plant.log").read()
 print("  info: the plant took %d step(s) back" % plant_log.count("taken back"))
+
+# A standby (a shadow until it is needed) that falls behind: no step waits for it, so the run
+# ends with its answers to the last steps still to come; the end drains them (docs/architecture.md).
+lagging = scenario_with("lagging_standby", joints="failover", standby_id="joint_pd_b")
+with open(lagging) as f:
+    spec = json.load(f)
+spec["phases"][0]["exits"][0]["after_s"] = 1000 * spec["dt_s"]  # 1000 steps; the standby 2 ms late from 900 on
+spec["runtime"]["step_timeout_s"] = 2.0           # the drain's bound: far more than the lag
+with open(lagging, "w") as f:
+    json.dump(spec, f)
+code, out, out_dir = run_processes("lagging_standby", lagging, standby_extra=["--inject", "lag@900"])
+s = h.read_summary(out_dir)
+standby_steps = [r["step"] for r in h.read_commands(out_dir) if r["controller"] == "joint_pd_b"]
+end = [e for e in h.read_events(out_dir) if e["kind"] == "end"]
+drain = end[0].get("shadow_drain") if end else None
+h.check(code == 0 and s and s["end_reason"] == "completed" and standby_steps == list(range(s["steps"])),
+        "a lagging standby's commands are recorded for every one of the %d integrated steps (%d rows)"
+        % (s["steps"] if s else 0, len(standby_steps)), out[-2000:])
+h.check(drain and drain["complete"] and drain["wall_s"] > 0,
+        "the run's end waited for them: its end event's shadow_drain %s" % drain)
 
 # A misbehaving controller: non-finite torques are never applied; the sender is named.
 code, out, out_dir = run_processes("nan", scenario_with("nan", joints="hold"), joint_extra=["--inject", "nan@300"])

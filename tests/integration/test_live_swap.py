@@ -84,14 +84,12 @@ h.check(sb["state_log_sha256"] == sa["state_log_sha256"],
 names, rows = h.read_state(out_b)
 h.check([int(r["step"]) for r in rows] == list(range(sb["steps"] + 1)), "no step lost or doubled")
 shadow_rows = [r for r in h.read_commands(out_b) if r["controller"] == "joint_pd_c" and r["role"] == "shadow"]
-# Steps 206 .. steps-1 were integrated; a shadow is never waited for, so on a busy machine its
-# commands for the last few of them may arrive after the end (and are then not recorded); one
-# that did arrive is a shadow row like the others.
+# Steps 206 .. steps-1 were integrated; a shadow is never waited for, but the end of the run
+# drains what it still owes, so every one of them is recorded, as a shadow row.
 shadow_steps = [r["step"] for r in shadow_rows]
-h.check(shadow_steps and shadow_steps[0] == 206 and shadow_steps == list(range(206, 206 + len(shadow_steps)))
-        and (sb["steps"] - 206) / 2 < len(shadow_steps) <= sb["steps"] - 206,
-        "shadow: joint_pd_c's commands are recorded for every step from 206 on (%d rows of the %d steps from 206; the "
-        "rest, if any, came after the end), never applied" % (len(shadow_rows), sb["steps"] - 206))
+h.check(shadow_steps == list(range(206, sb["steps"])),
+        "shadow: joint_pd_c's commands are recorded for every step from 206 on (%d rows of the %d steps from 206), "
+        "never applied" % (len(shadow_rows), sb["steps"] - 206), shadow_steps[-5:])
 events = [e for e in h.read_events(out_b) if e["kind"] == "assign"]
 h.check(events and events[0]["first_step"] == K and events[0]["controller"] == "joint_pd_b", "the swap is an event in the log")
 h.done()
