@@ -15,6 +15,7 @@
 #include "ffsr/cli.hpp"
 #include "ffsr/controller.hpp"
 #include "ffsr/protocol.hpp"
+#include "ffsr/run_domain.hpp"
 #include "ffsr/trace.hpp"
 #include "ffsr/wire.hpp"
 
@@ -37,7 +38,7 @@ class ControllerClient {
         run_id_(run_id),
         debug_(debug),
         law_(make_controller(scenario, spec)),
-        domain_(scenario.runtime.domain_id, run_id, spec.id, scenario.runtime.liveliness_lease_s, wire::discovery_from_name(scenario.runtime.discovery)),
+        domain_(run_domain(scenario.runtime, run_id, spec.id)),
         command_writer_(domain_),
         announce_writer_(domain_),
         state_reader_(domain_, wire::Delivery::Reliable, spec.id),  // its own partition: the States it takes part in

@@ -8,6 +8,7 @@
 #include <thread>
 
 #include "ffsr/cli.hpp"
+#include "ffsr/run_domain.hpp"
 #include "ffsr/run_folder.hpp"
 
 namespace ffsr {
@@ -42,7 +43,7 @@ OrchestratorNode::OrchestratorNode(const Scenario& scenario, const OrchestratorO
       options_(options),
       recorder_(options.out_dir, scenario, options.mcap),
       phases_(scenario),
-      domain_(scenario.runtime.domain_id, options.run_id, kOrchestratorId, scenario.runtime.liveliness_lease_s, wire::discovery_from_name(scenario.runtime.discovery)),
+      domain_(run_domain(scenario.runtime, options.run_id, kOrchestratorId)),
       grant_writer_(domain_),
       event_writer_(domain_),
       status_writer_(domain_),

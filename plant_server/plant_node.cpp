@@ -11,6 +11,7 @@
 
 #include "ffsr/cli.hpp"
 #include "ffsr/divergence.hpp"
+#include "ffsr/run_domain.hpp"
 
 namespace ffsr {
 namespace {
@@ -28,7 +29,7 @@ PlantNode::PlantNode(const Scenario& scenario, const PlantNodeOptions& options)
     : scenario_(scenario),
       options_(options),
       model_(scenario),
-      domain_(scenario.runtime.domain_id, options.run_id, kPlantId, scenario.runtime.liveliness_lease_s, wire::discovery_from_name(scenario.runtime.discovery)),
+      domain_(run_domain(scenario.runtime, options.run_id, kPlantId)),
       state_writer_(domain_),
       announce_writer_(domain_),
       event_writer_(domain_),
