@@ -7,6 +7,7 @@ rest give the in-process state logs."""
 import csv
 import json
 import os
+import re
 import signal
 import subprocess
 import time
@@ -46,6 +47,16 @@ def sweep_processes(folder):
     return h.pids_with("ffsr run " + folder + "/variants/")
 
 
+def variant_of(pid):
+    """The variant number of an `ffsr run .../variants/NNNN.json` process (None if it is gone)."""
+    try:
+        with open("/proc/%d/cmdline" % pid, "rb") as f:
+            m = re.search(rb"/variants/(\d{4})\.json", f.read())
+    except OSError:
+        return None
+    return int(m.group(1)) if m else None
+
+
 ONE_SECOND = {"name": "duration", "pointer": "/phases/0/exits/0/after_s", "values": [1]}
 
 # Bad sweep files: each fails before anything runs and names the entry.
@@ -80,26 +91,32 @@ big = write("big", {"name": "big", "base": BASE,
 out = os.path.join(d, "big")
 p = subprocess.Popen([FFSR, "sweep", big, "--out", out, "--run-timeout", "120"], env=h.ENV, stdout=subprocess.PIPE,
                      stderr=subprocess.PIPE, text=True)
-# Variant 100's process crashes: stopped first, so that the crash cannot come after its summary.
-crashed = None
+# One variant's process crashes: the first from 100 on that the test finds running, stopped
+# first so that the crash cannot come after its summary (one found finished is let go, and the
+# next is taken: a variant lives a tenth of a second).
+victim = None
 until = time.time() + 300
-while crashed is None and time.time() < until and p.poll() is None:
-    for pid in h.pids_with("ffsr run " + out + "/variants/0100.json"):
+while victim is None and time.time() < until and p.poll() is None:
+    for pid in h.pids_with("ffsr run " + out + "/variants/"):
+        i = variant_of(pid)
+        if i is None or not 100 <= i < 190:  # 199 is the diverging one
+            continue
         try:
             os.kill(pid, signal.SIGSTOP)
         except ProcessLookupError:  # gone between the scan and the signal: too late for this one
             continue
-        if os.path.exists(os.path.join(out, "runs", "0100", "summary.json")):
-            os.kill(pid, signal.SIGCONT)  # too late: it has finished; the check below says so
-            crashed = False
-        else:
-            os.kill(pid, signal.SIGSEGV)
-            os.kill(pid, signal.SIGCONT)
-            crashed = True
+        if os.path.exists(os.path.join(out, "runs", "%04d" % i, "summary.json")):
+            os.kill(pid, signal.SIGCONT)  # too late: it has finished
+            continue
+        os.kill(pid, signal.SIGSEGV)
+        os.kill(pid, signal.SIGCONT)
+        victim = i
+        break
     time.sleep(0.005)
 stdout, stderr = p.communicate(timeout=900)
 h.check(p.returncode == 0, "a 200-variant sweep with a diverging and a crashing variant ends (exit 0)", stdout + stderr[-2000:])
-h.check(crashed, "variant 100's process was caught running and crashed by the test")
+h.check(victim is not None, "a variant's process (%s) was caught running and crashed by the test" % victim)
+victim = 100 if victim is None else victim
 table = rows(out)
 reasons = {}
 for row in table:
@@ -108,8 +125,8 @@ h.check(len(table) == 200 and reasons == {"completed": 198, "error": 1, "crashed
         "200 rows: 198 completed, the diverging one error, the crashed one crashed: %s" % reasons)
 h.check("plant diverged" in table[199]["end_detail"] and table[199]["gain"] == "100",
         "the gain-100 variant ends diverged: " + table[199]["end_detail"][:120])
-h.check(table[100]["end_reason"] == "crashed" and "SIGSEGV" in table[100]["end_detail"],
-        "the crashed variant's row says how: " + table[100]["end_detail"][:160])
+h.check(table[victim]["end_reason"] == "crashed" and "SIGSEGV" in table[victim]["end_detail"],
+        "the crashed variant's row says how: " + table[victim]["end_detail"][:160])
 session = record(out)["sessions"][-1]
 cpus = len(os.sched_getaffinity(0))
 h.check(session["jobs"] == cpus and session["variants_run"] == 200, "the sweep ran %d at a time (one per CPU)" % cpus, session)
@@ -121,7 +138,7 @@ plots = os.listdir(os.path.join(out, "plots")) if os.path.isdir(os.path.join(out
 h.check("end_reasons.png" in plots and "hist_settling_phi1_s.png" in plots and "scatter_settling_phi1_s__gain.png" in plots,
         "plots/: how the variants ended, each metric's histogram, each metric against each varied key (%d files)" % len(plots))
 h.check(table[0].get("metric.peak_joint_torque_1_Nm") and table[0]["metric.settling_phi1_s"] == ""
-        and table[100]["metric.peak_joint_torque_1_Nm"] == "",
+        and table[victim]["metric.peak_joint_torque_1_Nm"] == "",
         "sweep.csv carries the scenario's metrics (a 1 s run: a torque peak, not yet settled; the crashed run: none)")
 for i in (0, 57, 198):
     alone = os.path.join(d, "alone_%d" % i)
