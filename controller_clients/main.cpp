@@ -24,8 +24,9 @@ namespace {
 
 const char* kUsage =
     "usage: ffsr-controller --scenario FILE --id CONTROLLER_ID --run-id ID [--secure KEYS_DIR] [--debug]\n"
-    "                       [--inject nan@STEP|size@STEP|lag@STEP]   (fault injection, for tests; lag: every\n"
-    "                       command from STEP on is written 2 ms late, a controller that falls behind)\n";
+    "                       [--inject nan@STEP|size@STEP|lag@STEP|lagMS@STEP]   (fault injection, for tests;\n"
+    "                       lag: every command from STEP on is written 2 ms (or MS ms) late, a controller that\n"
+    "                       falls behind)\n";
 
 bool contains(const std::vector<std::string>& v, const std::string& x) { return std::find(v.begin(), v.end(), x) != v.end(); }
 
@@ -48,6 +49,12 @@ class ControllerClient {
       if (at == std::string::npos) throw std::runtime_error("--inject: expected KIND@STEP, got " + inject);
       inject_kind_ = inject.substr(0, at);
       inject_step_ = std::stol(inject.substr(at + 1));
+      if (inject_kind_.rfind("lag", 0) == 0) {
+        const std::string ms = inject_kind_.substr(3);
+        if (!ms.empty() && ms.find_first_not_of("0123456789") == std::string::npos) inject_lag_ms_ = std::stoi(ms);
+        else if (!ms.empty()) throw std::runtime_error("--inject: expected lag@STEP or lagMS@STEP, got " + inject);
+        inject_kind_ = "lag";
+      }
       if (inject_kind_ != "nan" && inject_kind_ != "size" && inject_kind_ != "lag")
         throw std::runtime_error("--inject: unknown kind " + inject_kind_);
     }
@@ -120,7 +127,7 @@ class ControllerClient {
       if (inject_kind_ == "size") cmd.channels[0].values.push_back(0.0);
     }
     cmd.compute_ns = std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now() - t0).count();
-    if (inject_kind_ == "lag" && state.header.step >= inject_step_) std::this_thread::sleep_for(std::chrono::milliseconds(2));
+    if (inject_kind_ == "lag" && state.header.step >= inject_step_) std::this_thread::sleep_for(std::chrono::milliseconds(inject_lag_ms_));
     trace_.mark(state.header.step, "compute_end", true);
     command_writer_.write(cmd);
     trace_.mark(state.header.step, "write_end");
@@ -191,6 +198,7 @@ class ControllerClient {
   bool announced_ = false, ready_ = false;
   std::string inject_kind_;
   long inject_step_ = -1;
+  int inject_lag_ms_ = 2;  // --inject lag[MS]@STEP
 
   // The readers last, so that they are destroyed first: their listeners run on middleware
   // threads and use the members above, and a reader's destruction waits for its listener.

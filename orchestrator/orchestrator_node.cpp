@@ -791,7 +791,15 @@ std::string OrchestratorNode::reply_to(const wire::ControlRequestMsg& req) {
     return std::stod(a[i]);
   };
   try {
-    if (mode_ == Mode::Ended) return "error: the run has ended (" + end_reason_ + ")";
+    if (draining_) {  // a completed run, still taking shadows' last commands (finish())
+      if (req.verb == "stop") {
+        conclude();
+        return "completed; the wait for shadows' last commands cut short";
+      }
+      if (req.verb != "status") return "error: the run has ended (" + end_reason_ + "; draining shadows' last commands)";
+    } else if (mode_ == Mode::Ended) {
+      return "error: the run has ended (" + end_reason_ + ")";
+    }
     if (req.verb == "status") {
       std::ostringstream s;
       s << "step " << last_state_step_ << ", t " << step_time_s(std::max<int64_t>(0, last_state_step_), scenario_.dt_s)

@@ -6,6 +6,7 @@ import json
 import os
 import signal
 import subprocess
+import threading
 import time
 
 import harness as h
@@ -139,11 +140,11 @@ h.check(h.state_rows(out_dir) >= 800, "orchestrator killed: state.csv keeps the 
 left = h.processes_of(rid)
 h.check(not left, "orchestrator killed: no process of the run is left (%s)" % left)
 
-def run_processes(name, path, plant_extra=(), joint_extra=(), orchestrator_extra=(), standby_extra=()):
+def run_processes(name, path, plant_extra=(), joint_extra=(), orchestrator_extra=(), standby_extra=(), rid=None):
     """Starts every process of `path` by hand (so that each can get its own flags); returns
     (orchestrator exit code, its output, the results folder). The plant's output goes to
     <results folder>.plant.log."""
-    rid = h.run_id(name)
+    rid = rid or h.run_id(name)
     out_dir = os.path.join(d, name)
     procs = [subprocess.Popen([os.path.join(h.BIN, "ffsr-orchestrator"), "--scenario", path, "--run-id", rid, "--out", out_dir]
                               + list(orchestrator_extra), env=h.ENV, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)]
@@ -228,6 +229,28 @@ h.check(code == 0 and s and s["end_reason"] == "completed" and standby_steps == 
         % (s["steps"] if s else 0, len(standby_steps)), out[-2000:])
 h.check(drain and drain["complete"] and drain["wall_s"] > 0,
         "the run's end waited for them: its end event's shadow_drain %s" % drain)
+# One far behind (50 ms a step from 900 on: about 5 s to catch up): `ffsr ctl status` says the
+# run is draining, and `ffsr ctl stop` cuts the wait short; the run stays completed.
+spec["runtime"]["step_timeout_s"] = 30.0
+stalled = h.write_scenario(d, "stalled_standby", spec)
+rid = h.run_id("stalled_standby")
+ended = {}
+runner = threading.Thread(target=lambda: ended.update(r=run_processes("stalled_standby", stalled, rid=rid,
+                                                                        standby_extra=["--inject", "lag50@900"])))
+runner.start()
+said, until = "", time.time() + 120
+while runner.is_alive() and time.time() < until and "mode draining" not in said:
+    said = h.ctl(rid, "status")[1]
+stop_code, stop_said = h.ctl(rid, "stop") if "mode draining" in said else (None, "")
+runner.join(timeout=180)
+code, out, out_dir = ended.get("r", (None, "", os.path.join(d, "stalled_standby")))
+s = h.read_summary(out_dir)
+end = [e for e in h.read_events(out_dir) if e["kind"] == "end"]
+drain = end[0].get("shadow_drain") if end else None
+h.check("mode draining" in said and stop_code == 0 and "cut short" in stop_said,
+        "ffsr ctl status during the wait: %s; ctl stop: %s" % (said, stop_said))
+h.check(code == 0 and s and s["end_reason"] == "completed" and drain and not drain["complete"] and drain["wall_s"] < 4.5,
+        "the stopped wait ends the run completed, its shadow_drain saying so: %s" % drain, out[-2000:])
 
 # A misbehaving controller: non-finite torques are never applied; the sender is named.
 code, out, out_dir = run_processes("nan", scenario_with("nan", joints="hold"), joint_extra=["--inject", "nan@300"])
