@@ -124,6 +124,12 @@ def read_events(out):
     return events
 
 
+def end_event(out):
+    """The run's `end` event from events.jsonl (its end_reason, detail, and shadow_drain when a
+    completed run waited for shadows' last commands), or None if there is none yet."""
+    return next((e for e in read_events(out) if e["kind"] == "end"), None)
+
+
 def read_state(out):
     """state.csv as (header names without units, list of rows as dicts of floats/strings)."""
     with open(os.path.join(out, "state.csv")) as f:

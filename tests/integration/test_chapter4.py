@@ -253,9 +253,9 @@ shadow_steps = sorted({r["step"] for r in shadow})
 h.check(shadow_steps == list(range(s["steps"])) and len(shadow) == 2 * s["steps"],
         "shadow run: ASMC's commands are recorded on both channels for every one of the %d integrated steps (%d steps)"
         % (s["steps"], len(shadow_steps)))
-drain = [e.get("shadow_drain") for e in h.read_events(out) if e["kind"] == "end"]
-h.check(drain and (drain[0] is None or drain[0]["complete"]),
-        "shadow run: the end drained what the shadow still owed, if anything (%s)" % drain)
+end = h.end_event(out)
+h.check(end and end.get("shadow_drain", {"complete": True})["complete"],
+        "shadow run: the end drained what the shadow still owed, if anything (%s)" % (end and end.get("shadow_drain")))
 h.check(os.path.exists(os.path.join(out, "diagnostics_asmc.csv")) and os.path.exists(os.path.join(out, "diagnostics_avsc.csv")),
         "shadow run: both controllers' diagnostics are recorded")
 h.check(settling_times(rows, s["dt_s"]) == ts["avsc"], "shadow run: the shadow changes nothing (same settling as AVSC alone)")

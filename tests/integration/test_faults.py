@@ -2,7 +2,6 @@
 the step timeout, named, and each channel's fault policy (abort, hold, zero, failover) is
 applied; a controller that publishes non-finite torques is named as misbehaving."""
 import copy
-import json
 import os
 import signal
 import subprocess
@@ -22,12 +21,16 @@ standby["id"] = "joint_pd_b"
 base["controllers"].append(standby)
 
 
-def scenario_with(name, wheels="abort", joints="abort", standby_id=None):
+def scenario_spec(wheels="abort", joints="abort", standby_id=None):
     s = copy.deepcopy(base)
     s["channels"] = {"wheels": {"fault_policy": wheels}, "joints": {"fault_policy": joints}}
     if standby_id:
         s["channels"]["joints"]["standby"] = standby_id
-    return h.write_scenario(d, name, s)
+    return s
+
+
+def scenario_with(name, wheels="abort", joints="abort", standby_id=None):
+    return h.write_scenario(d, name, scenario_spec(wheels, joints, standby_id))
 
 
 def kill_mid_run(name, path, victim, sig=signal.SIGKILL, rows=800):
@@ -212,18 +215,14 @@ print("  info: the plant took %d step(s) back" % plant_log.count("taken back"))
 
 # A standby (a shadow until it is needed) that falls behind: no step waits for it, so the run
 # ends with its answers to the last steps still to come; the end drains them (docs/architecture.md).
-lagging = scenario_with("lagging_standby", joints="failover", standby_id="joint_pd_b")
-with open(lagging) as f:
-    spec = json.load(f)
+spec = scenario_spec(joints="failover", standby_id="joint_pd_b")
 spec["phases"][0]["exits"][0]["after_s"] = 1000 * spec["dt_s"]  # 1000 steps; the standby 2 ms late from 900 on
 spec["runtime"]["step_timeout_s"] = 2.0           # the drain's bound: far more than the lag
-with open(lagging, "w") as f:
-    json.dump(spec, f)
+lagging = h.write_scenario(d, "lagging_standby", spec)
 code, out, out_dir = run_processes("lagging_standby", lagging, standby_extra=["--inject", "lag@900"])
 s = h.read_summary(out_dir)
 standby_steps = [r["step"] for r in h.read_commands(out_dir) if r["controller"] == "joint_pd_b"]
-end = [e for e in h.read_events(out_dir) if e["kind"] == "end"]
-drain = end[0].get("shadow_drain") if end else None
+drain = (h.end_event(out_dir) or {}).get("shadow_drain")
 h.check(code == 0 and s and s["end_reason"] == "completed" and standby_steps == list(range(s["steps"])),
         "a lagging standby's commands are recorded for every one of the %d integrated steps (%d rows)"
         % (s["steps"] if s else 0, len(standby_steps)), out[-2000:])
@@ -245,8 +244,7 @@ stop_code, stop_said = h.ctl(rid, "stop") if "mode draining" in said else (None,
 runner.join(timeout=180)
 code, out, out_dir = ended.get("r", (None, "", os.path.join(d, "stalled_standby")))
 s = h.read_summary(out_dir)
-end = [e for e in h.read_events(out_dir) if e["kind"] == "end"]
-drain = end[0].get("shadow_drain") if end else None
+drain = (h.end_event(out_dir) or {}).get("shadow_drain")
 h.check("mode draining" in said and stop_code == 0 and "cut short" in stop_said,
         "ffsr ctl status during the wait: %s; ctl stop: %s" % (said, stop_said))
 h.check(code == 0 and s and s["end_reason"] == "completed" and drain and not drain["complete"] and drain["wall_s"] < 4.5,

@@ -54,14 +54,20 @@ std::vector<pid_t> left_after(const std::string& text, double wait_s) {
   return left;
 }
 
-/// A launcher as `ffsr sweep` is one: it catches SIGTERM and SIGINT, then starts children
-/// (`sleep MARKER`) as fast as it can, killing each at once, until it is killed itself. Most of
-/// the time a child is between fork and exec, where the handler it inherited is still in place.
-[[noreturn]] void busy_launcher(const std::string& marker) {
+/// Catches SIGTERM and SIGINT, as `ffsr run` and `ffsr sweep` do to stop in order.
+void catch_stop_signals() {
   struct sigaction sa {};
   sa.sa_handler = on_signal;
   sigaction(SIGTERM, &sa, nullptr);
   sigaction(SIGINT, &sa, nullptr);
+}
+
+/// A launcher as `ffsr sweep` is one: it catches the stop signals, then starts children
+/// (`sleep MARKER`) as fast as it can, killing each one once the next has been started, until
+/// it is killed itself; each child spends a moment between fork and exec, where the handler it
+/// inherited would still be in place.
+[[noreturn]] void busy_launcher(const std::string& marker) {
+  catch_stop_signals();
   pid_t previous = -1;
   for (;;) {
     const pid_t c = ffsr::spawn("/bin/sleep", {marker}, "/dev/null", {});
@@ -88,9 +94,7 @@ TEST(Spawn, ChildDiesWithAKilledLauncherThatCatchesSigterm) {
   const pid_t launcher = fork();
   ASSERT_GE(launcher, 0);
   if (launcher == 0) {
-    struct sigaction sa {};
-    sa.sa_handler = on_signal;
-    sigaction(SIGTERM, &sa, nullptr);
+    catch_stop_signals();
     ffsr::spawn("/bin/sleep", {marker}, "/dev/null", {});
     while (pids_with(marker).empty()) std::this_thread::sleep_for(std::chrono::milliseconds(1));
     (void)!write(ready[1], "x", 1);

@@ -1,6 +1,6 @@
 // A run's DDS participant, as its scenario's `runtime` section sets it up: the domain, the
-// liveliness lease and who it discovers. The plant, the orchestrator, every controller and the
-// launcher join a run this one way.
+// liveliness lease and who it discovers. The plant, the orchestrator and every controller join
+// a run this one way (the launcher, whose participant is a std::optional, passes the same four).
 #pragma once
 
 #include <string>
